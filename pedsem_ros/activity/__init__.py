@@ -1,0 +1,1 @@
+"""Paper Sections III-B and III-C: track classification, clustering and GP activity learning."""

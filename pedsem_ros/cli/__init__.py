@@ -1,0 +1,1 @@
+"""The ``pedsem`` command-line tool."""

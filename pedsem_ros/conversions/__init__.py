@@ -1,0 +1,1 @@
+"""Conversions between ROS messages and numpy arrays (message packages only, never rclpy)."""

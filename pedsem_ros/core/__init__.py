@@ -1,0 +1,1 @@
+"""Pure numpy building blocks shared by every stage (no ROS imports)."""

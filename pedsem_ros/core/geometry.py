@@ -1,0 +1,266 @@
+"""2D and 3D rigid-body maths: angles, quaternions, poses (REP-103: metres, radians, right-handed).
+
+Quaternions are ``(x, y, z, w)`` arrays, as in ``geometry_msgs/Quaternion``. Roll-pitch-yaw are
+fixed-axis angles (R = Rz(yaw) · Ry(pitch) · Rx(roll)), as in ROS. Every function accepts
+arrays of poses where that makes sense, so whole scans or tracks are transformed at once.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = [
+    'wrap_angle', 'angle_difference',
+    'yaw_to_quaternion', 'quaternion_to_yaw', 'rpy_to_quaternion', 'quaternion_to_rpy',
+    'quaternion_to_matrix', 'matrix_to_quaternion', 'quaternion_multiply', 'quaternion_conjugate',
+    'quaternion_slerp', 'normalize_quaternion',
+    'Pose2D', 'Transform3D',
+]
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles (rad) into (-pi, pi]."""
+    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
+    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray | float:
+    """Signed smallest difference ``a - b`` in (-pi, pi] (rad)."""
+    return wrap_angle(np.asarray(a) - np.asarray(b))
+
+
+def normalize_quaternion(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion(s); raises ``ValueError`` on a zero or non-finite quaternion."""
+    q = np.asarray(q, dtype=np.float64)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(norm)) or np.any(norm < 1e-12):
+        raise ValueError('quaternion has zero or non-finite norm')
+    return q / norm
+
+
+def yaw_to_quaternion(yaw: np.ndarray | float) -> np.ndarray:
+    """Rotation about +z by ``yaw`` (rad) -> quaternion(s) ``(..., 4)``."""
+    half = 0.5 * np.asarray(yaw, dtype=np.float64)
+    zeros = np.zeros_like(half)
+    return np.stack([zeros, zeros, np.sin(half), np.cos(half)], axis=-1)
+
+
+def quaternion_to_yaw(q: np.ndarray) -> np.ndarray | float:
+    """Yaw (rad, in (-pi, pi]) of quaternion(s): the heading of the rotated x axis in the xy plane."""
+    q = np.asarray(q, dtype=np.float64)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return wrap_angle(yaw)
+
+
+def rpy_to_quaternion(roll: float | np.ndarray, pitch: float | np.ndarray, yaw: float | np.ndarray) -> np.ndarray:
+    """Fixed-axis roll, pitch, yaw (rad) -> quaternion(s) ``(..., 4)``."""
+    cr, sr = np.cos(0.5 * np.asarray(roll)), np.sin(0.5 * np.asarray(roll))
+    cp, sp = np.cos(0.5 * np.asarray(pitch)), np.sin(0.5 * np.asarray(pitch))
+    cy, sy = np.cos(0.5 * np.asarray(yaw)), np.sin(0.5 * np.asarray(yaw))
+    return np.stack([
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    ], axis=-1)
+
+
+def quaternion_to_rpy(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quaternion(s) -> fixed-axis ``(roll, pitch, yaw)`` (rad)."""
+    q = normalize_quaternion(q)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion(s) -> rotation matrices ``(..., 3, 3)``."""
+    q = normalize_quaternion(q)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
+    """Rotation matrix ``(3, 3)`` -> unit quaternion with ``w >= 0`` (Shepperd's method)."""
+    m = np.asarray(m, dtype=np.float64)
+    if m.shape != (3, 3):
+        raise ValueError(f'expected a 3x3 rotation matrix, got shape {m.shape}')
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
+    q = normalize_quaternion(np.array(q))
+    return -q if q[3] < 0 else q
+
+
+def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` (apply ``b`` first, then ``a``)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ], axis=-1)
+
+
+def quaternion_conjugate(q: np.ndarray) -> np.ndarray:
+    """Inverse of unit quaternion(s)."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def quaternion_slerp(q0: np.ndarray, q1: np.ndarray, fraction: np.ndarray | float) -> np.ndarray:
+    """Spherical linear interpolation from ``q0`` (fraction 0) to ``q1`` (fraction 1), shortest arc.
+
+    Vectorised over leading dimensions; falls back to normalised linear interpolation for
+    nearly identical rotations, where slerp is numerically ill-conditioned.
+    """
+    q0 = normalize_quaternion(q0)
+    q1 = normalize_quaternion(q1)
+    s = np.asarray(fraction, dtype=np.float64)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0.0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    close = sin_theta < 1e-9
+    safe = np.where(close, 1.0, sin_theta)
+    w0 = np.where(close, 1.0 - s, np.sin((1.0 - s) * theta) / safe)
+    w1 = np.where(close, s, np.sin(s * theta) / safe)
+    return normalize_quaternion(w0 * q0 + w1 * q1)
+
+
+@dataclasses.dataclass(frozen=True)
+class Pose2D:
+    """A planar pose ``(x, y, yaw)``: the pose of a child frame in a parent frame (m, rad).
+
+    ``a @ b`` composes (``T_parent_child = T_parent_mid @ T_mid_child``); ``apply`` maps points
+    given in the child frame into the parent frame.
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'x', float(self.x))
+        object.__setattr__(self, 'y', float(self.y))
+        object.__setattr__(self, 'yaw', float(wrap_angle(self.yaw)))
+
+    def __matmul__(self, other: 'Pose2D') -> 'Pose2D':
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return Pose2D(self.x + c * other.x - s * other.y,
+                      self.y + s * other.x + c * other.y,
+                      self.yaw + other.yaw)
+
+    def inverse(self) -> 'Pose2D':
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return Pose2D(-(c * self.x + s * self.y), s * self.x - c * self.y, -self.yaw)
+
+    def rotation(self) -> np.ndarray:
+        """2x2 rotation matrix of the yaw."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return np.array([[c, -s], [s, c]])
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Points ``(n, 2)`` in the child frame -> the parent frame."""
+        points = np.asarray(points, dtype=np.float64)
+        return points @ self.rotation().T + np.array([self.x, self.y])
+
+    def rotate(self, vectors: np.ndarray) -> np.ndarray:
+        """Free vectors (velocities) ``(n, 2)``: rotation only."""
+        return np.asarray(vectors, dtype=np.float64) @ self.rotation().T
+
+    def as_matrix(self) -> np.ndarray:
+        """3x3 homogeneous matrix."""
+        m = np.eye(3)
+        m[:2, :2] = self.rotation()
+        m[:2, 2] = (self.x, self.y)
+        return m
+
+    @classmethod
+    def from_matrix(cls, m: np.ndarray) -> 'Pose2D':
+        m = np.asarray(m, dtype=np.float64)
+        return cls(m[0, 2], m[1, 2], math.atan2(m[1, 0], m[0, 0]))
+
+    def distance_to(self, other: 'Pose2D') -> float:
+        """Euclidean distance between the two positions, m."""
+        return math.hypot(self.x - other.x, self.y - other.y)
+
+
+@dataclasses.dataclass(frozen=True)
+class Transform3D:
+    """A rigid transform: the pose of a child frame in a parent frame.
+
+    ``translation`` is ``(3,)`` metres; ``rotation`` a unit quaternion ``(x, y, z, w)``.
+    """
+
+    translation: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.translation, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(t)):
+            raise ValueError('translation must be finite')
+        object.__setattr__(self, 'translation', t)
+        object.__setattr__(self, 'rotation', normalize_quaternion(np.asarray(self.rotation).reshape(4)))
+
+    @classmethod
+    def from_xyz_rpy(cls, values: 'list[float] | np.ndarray') -> 'Transform3D':
+        """From ``[x, y, z, roll, pitch, yaw]`` (m, rad), the extrinsic parameter convention."""
+        v = np.asarray(values, dtype=np.float64).reshape(-1)
+        if v.size != 6:
+            raise ValueError(f'expected [x, y, z, roll, pitch, yaw], got {v.size} values')
+        return cls(v[:3], rpy_to_quaternion(v[3], v[4], v[5]))
+
+    @classmethod
+    def from_pose2d(cls, pose: Pose2D, z: float = 0.0) -> 'Transform3D':
+        return cls(np.array([pose.x, pose.y, z]), yaw_to_quaternion(pose.yaw))
+
+    def matrix(self) -> np.ndarray:
+        """3x3 rotation matrix."""
+        return quaternion_to_matrix(self.rotation)
+
+    def __matmul__(self, other: 'Transform3D') -> 'Transform3D':
+        return Transform3D(self.translation + self.matrix() @ other.translation,
+                           quaternion_multiply(self.rotation, other.rotation))
+
+    def inverse(self) -> 'Transform3D':
+        r_inv = quaternion_conjugate(self.rotation)
+        return Transform3D(-(quaternion_to_matrix(r_inv) @ self.translation), r_inv)
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Points ``(n, 3)`` in the child frame -> the parent frame."""
+        return np.asarray(points, dtype=np.float64) @ self.matrix().T + self.translation
+
+    def to_pose2d(self) -> Pose2D:
+        """Projection onto the ground plane: position x, y and the yaw of the rotated x axis."""
+        return Pose2D(self.translation[0], self.translation[1], float(quaternion_to_yaw(self.rotation)))

@@ -1,0 +1,1 @@
+"""Quality metrics against ground truth (detection, tracking, activity, semantic layers)."""

@@ -1,0 +1,225 @@
+"""Node scaffolding shared by every pedsem_ros node: declared parameters, validation, error counts, main().
+
+A node lists its parameters once, as :class:`Param` entries in ``PARAMETERS``. The base class
+declares them with descriptors (a description and a range), installs an on-set callback that
+validates ranges and custom rules, and keeps ``self.params`` up to date. It also provides
+:meth:`PedsemNode.count_error`, which logs bad input (throttled) and counts it by reason, and
+:func:`run_node`, the Jazzy-correct body of every console script's ``main``.
+
+Defaults live in two places that must agree: ``PARAMETERS`` (so a node built in a test needs no
+file) and ``config/<CONFIG_NAME>.yaml`` (what users edit, loaded by :func:`run_node` and
+``pedsem live``). ``test/test_node_configs.py`` checks that they agree.
+
+A node module looks like this::
+
+    class DetectorNode(PedsemNode):
+        NODE_NAME = 'detector'            # default node name, and the key in the config file
+        CONFIG_NAME = 'detector'          # config/detector.yaml
+        PARAMETERS = (Param('min_score', 0.5, 'laser score threshold', min=0.0, max=1.0), ...)
+
+        def __init__(self, **kwargs):     # kwargs: context, parameter_overrides, cli_args, namespace
+            super().__init__(self.NODE_NAME, **kwargs)
+            ...
+
+    def main(args=None):
+        return run_node(DetectorNode, args)
+
+and ``config/detector.yaml`` holds ``detector: {ros__parameters: {min_score: 0.5, ...}}`` with every
+parameter of ``PARAMETERS`` and the same defaults.
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+import sys
+import time
+import types
+from pathlib import Path
+from typing import Any, Callable, ClassVar, Sequence
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+__all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory']
+
+Validator = Callable[[Any], 'str | None']
+
+
+@dataclasses.dataclass(frozen=True)
+class Param:
+    """A declared parameter.
+
+    Args:
+        name: parameter name.
+        default: default value; its Python type fixes the parameter type (float -> double, int,
+            bool, str, list of float/int/str/bool). An empty list needs ``kind``.
+        description: what it does, with units.
+        min, max: inclusive range for numbers (enforced by ROS and by the on-set callback).
+        validator: ``value -> None`` if valid, else an error message.
+        read_only: cannot change after start-up.
+        kind: explicit ``rclpy.Parameter.Type`` when the default does not determine it.
+    """
+
+    name: str
+    default: Any
+    description: str
+    min: float | int | None = None
+    max: float | int | None = None
+    validator: Validator | None = None
+    read_only: bool = False
+    kind: Parameter.Type | None = None
+
+    def parameter_type(self) -> Parameter.Type:
+        if self.kind is not None:
+            return self.kind
+        return Parameter.Type.from_parameter_value(self.default)
+
+    def descriptor(self) -> ParameterDescriptor:
+        ptype = self.parameter_type()
+        text = self.description
+        if self.min is not None or self.max is not None:
+            text += f' [range {self.min} .. {self.max}]'
+        descriptor = ParameterDescriptor(name=self.name, type=ptype.value, description=text,
+                                         read_only=self.read_only)
+        if self.min is not None and self.max is not None:
+            if ptype == Parameter.Type.DOUBLE:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(self.min), to_value=float(self.max), step=0.0)]
+            elif ptype == Parameter.Type.INTEGER:
+                descriptor.integer_range = [IntegerRange(from_value=int(self.min), to_value=int(self.max), step=1)]
+        return descriptor
+
+    def check(self, value: Any) -> str | None:
+        """Error message for ``value``, or ``None`` if it is acceptable."""
+        numbers = value if isinstance(value, (list, tuple)) else [value]
+        for v in numbers:
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                if self.min is not None and v < self.min:
+                    return f'{self.name}={value!r} is below the minimum {self.min}'
+                if self.max is not None and v > self.max:
+                    return f'{self.name}={value!r} is above the maximum {self.max}'
+        if self.validator is not None:
+            return self.validator(value)
+        return None
+
+
+def share_directory() -> Path | None:
+    """The installed share directory of pedsem_ros, or ``None`` when the package is not installed."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:  # pragma: no cover - ament_index_python comes with rclpy
+        return None
+    try:
+        return Path(get_package_share_directory('pedsem_ros'))
+    except (PackageNotFoundError, KeyError, ValueError):
+        return None
+
+
+def config_path(config_name: str) -> Path:
+    """Path of ``config/<config_name>.yaml``: from the package share, else from the source tree."""
+    share = share_directory()
+    if share is not None and (share / 'config' / f'{config_name}.yaml').exists():
+        return share / 'config' / f'{config_name}.yaml'
+    return Path(__file__).resolve().parents[2] / 'config' / f'{config_name}.yaml'
+
+
+class PedsemNode(Node):
+    """Base class of the pedsem_ros nodes (see the module docstring)."""
+
+    #: Default node name (also the top-level key of its config file); subclasses override.
+    NODE_NAME: ClassVar[str] = ''
+    #: Parameters of the node; subclasses override.
+    PARAMETERS: ClassVar[Sequence[Param]] = ()
+    #: Name of the node's file in ``config/`` (without ``.yaml``).
+    CONFIG_NAME: ClassVar[str] = ''
+    #: Seconds between two log lines of the same error reason.
+    ERROR_LOG_PERIOD: ClassVar[float] = 5.0
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self._param_specs = {p.name: p for p in self.PARAMETERS}
+        self.error_counts: collections.Counter[str] = collections.Counter()
+        self._last_error_log: dict[str, float] = {}
+        self.params = types.SimpleNamespace()
+        declared = self.declare_parameters('', [(p.name, p.default, p.descriptor()) for p in self.PARAMETERS])
+        for spec, parameter in zip(self.PARAMETERS, declared):
+            problem = spec.check(parameter.value)
+            if problem is not None:
+                raise ValueError(f'{node_name}: invalid parameter: {problem}')
+            setattr(self.params, spec.name, parameter.value)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+    # ---- parameters ---------------------------------------------------------------------------
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            spec = self._param_specs.get(parameter.name)
+            if spec is None:
+                continue
+            problem = spec.check(parameter.value)
+            if problem is not None:
+                return SetParametersResult(successful=False, reason=problem)
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        changed = []
+        for parameter in parameters:
+            if parameter.name in self._param_specs:
+                setattr(self.params, parameter.name, parameter.value)
+                changed.append(parameter.name)
+        if changed:
+            self.on_parameters_changed(changed)
+
+    def on_parameters_changed(self, names: list[str]) -> None:
+        """Hook: called after parameters ``names`` changed at run time."""
+
+    # ---- bad input -----------------------------------------------------------------------------
+    def count_error(self, reason: str, message: str) -> None:
+        """Count one rejected input under ``reason`` and log it (at most once per period per reason)."""
+        self.error_counts[reason] += 1
+        now = time.monotonic()
+        last = self._last_error_log.get(reason)
+        if last is None or now - last >= self.ERROR_LOG_PERIOD:
+            self._last_error_log[reason] = now
+            self.get_logger().error(f'{message} [{reason}: {self.error_counts[reason]} so far]')
+
+    # ---- life cycle ----------------------------------------------------------------------------
+    def on_shutdown(self) -> None:
+        """Hook: flush state before the node is destroyed (called by run_node and pedsem live)."""
+
+
+def _with_default_params(args: list[str] | None, node_cls: type[PedsemNode]) -> list[str]:
+    """Prepend ``--params-file config/<node>.yaml`` so the user's own files and -p override it."""
+    argv = list(sys.argv if args is None else args)
+    if not node_cls.CONFIG_NAME:
+        return argv
+    path = config_path(node_cls.CONFIG_NAME)
+    if not path.exists():
+        return argv
+    return argv[:1] + ['--ros-args', '--params-file', str(path), '--'] + argv[1:]
+
+
+def run_node(node_cls: type[PedsemNode], args: list[str] | None = None, multithreaded: bool = False) -> int:
+    """Body of a node's ``main()``: init, spin until Ctrl-C or shutdown, flush, destroy, shut down."""
+    rclpy.init(args=_with_default_params(args, node_cls))
+    node = None
+    status = 0
+    try:
+        node = node_cls()
+        executor = MultiThreadedExecutor() if multithreaded else SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as err:  # invalid parameters at start-up
+        print(f'{node_cls.__name__}: {err}', file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.on_shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

@@ -1,0 +1,1 @@
+"""Paper Section III-A: pedestrian detection, tracking, global-frame transform, track aggregation."""

@@ -1,0 +1,1 @@
+"""Paper Section IV: activity-based semantic reasoning (path, entrance/exit, crossing, sidewalk)."""

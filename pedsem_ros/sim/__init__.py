@@ -1,0 +1,1 @@
+"""Campus simulator: world, pedestrians, vehicle, sensors and ground truth, written to rosbag2."""

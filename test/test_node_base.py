@@ -1,0 +1,138 @@
+"""Node scaffolding: declared parameters with ranges and validation, error counts, composition."""
+import numpy as np
+import pytest
+import rclpy
+from nav_msgs.msg import OccupancyGrid
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import Parameter
+
+from pedsem_ros.conversions.occupancy import grid_to_occupancy_msg, occupancy_msg_to_grid
+from pedsem_ros.core.grid import GridGeometry
+from pedsem_ros.nodes.base import Param, PedsemNode, _with_default_params
+from pedsem_ros.nodes.compose import NodeGraph
+from pedsem_ros.nodes.qos import MAP_QOS
+from pedsem_ros.testing import Collector
+
+
+def _even(value):
+    return None if value % 2 == 0 else f'{value} is not even'
+
+
+class ToyNode(PedsemNode):
+    NODE_NAME = 'toy'
+    PARAMETERS = (
+        Param('gain', 0.5, 'a gain, 1/s', min=0.0, max=2.0),
+        Param('window', 4, 'cells', min=2, max=64, validator=_even),
+        Param('pose', [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 'x y z roll pitch yaw (m, rad)',
+              validator=lambda v: None if len(v) == 6 else 'needs 6 values'),
+        Param('label', 'abc', 'free text', read_only=True),
+    )
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.changes = []
+
+    def on_parameters_changed(self, names):
+        self.changes.append(names)
+
+
+def test_parameters_declared_with_descriptors(ros):
+    node = ros.add(ToyNode(context=ros.context))
+    assert node.params.gain == 0.5 and node.params.window == 4 and node.params.label == 'abc'
+    desc = node.describe_parameters(['gain', 'window', 'pose'])
+    assert desc[0].type == ParameterType.PARAMETER_DOUBLE
+    assert desc[0].floating_point_range[0].from_value == 0.0 and desc[0].floating_point_range[0].to_value == 2.0
+    assert desc[1].integer_range[0].to_value == 64 and 'cells' in desc[1].description
+    assert desc[2].type == ParameterType.PARAMETER_DOUBLE_ARRAY
+
+
+def test_set_validates_ranges_and_rules(ros):
+    node = ros.add(ToyNode(context=ros.context))
+    assert node.set_parameters([Parameter('gain', value=1.5)])[0].successful
+    assert node.params.gain == 1.5 and node.changes == [['gain']]
+    rejected = node.set_parameters([Parameter('gain', value=3.0)])[0]
+    assert not rejected.successful and node.params.gain == 1.5
+    odd = node.set_parameters([Parameter('window', value=5)])[0]
+    assert not odd.successful and 'not even' in odd.reason and node.params.window == 4
+    assert not node.set_parameters([Parameter('pose', value=[1.0, 2.0])])[0].successful
+    assert not node.set_parameters([Parameter('label', value='x')])[0].successful
+
+
+def test_invalid_override_at_start_is_refused(ros):
+    with pytest.raises(Exception):
+        ToyNode(context=ros.context, parameter_overrides=[Parameter('window', value=3)])
+    node = ToyNode(context=ros.context, parameter_overrides=[Parameter('gain', value=0.25)])
+    assert node.params.gain == 0.25
+    node.destroy_node()
+
+
+def test_count_error_counts_every_occurrence(ros):
+    node = ros.add(ToyNode(context=ros.context))
+    for _ in range(5):
+        node.count_error('bad_scan', 'scan has no valid ranges')
+    node.count_error('wrong_frame', 'frame x is not laser')
+    assert node.error_counts == {'bad_scan': 5, 'wrong_frame': 1}
+
+
+def test_default_params_file_is_prepended(tmp_path, monkeypatch):
+    class Configured(ToyNode):
+        CONFIG_NAME = 'toy_for_test'
+    config = tmp_path / 'toy_for_test.yaml'
+    config.write_text('toy:\n  ros__parameters:\n    gain: 0.5\n')
+    monkeypatch.setattr('pedsem_ros.nodes.base.config_path', lambda name: config)
+    argv = _with_default_params(['prog', '--ros-args', '-p', 'gain:=1.0'], Configured)
+    assert argv[:4] == ['prog', '--ros-args', '--params-file', str(config)]
+    assert argv[-3:] == ['--ros-args', '-p', 'gain:=1.0']
+
+
+class GridPublisher(PedsemNode):
+    NODE_NAME = 'grid_publisher'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.publisher = self.create_publisher(OccupancyGrid, 'semantic/path', MAP_QOS)
+
+    def publish_grid(self, values, geometry):
+        self.publisher.publish(grid_to_occupancy_msg(values, geometry))
+
+
+class GridListener(PedsemNode):
+    NODE_NAME = 'grid_listener'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.received = Collector()
+        self.create_subscription(OccupancyGrid, 'semantic/path', self.received, MAP_QOS)
+
+
+def test_latched_grid_reaches_a_late_subscriber_in_one_process(ros):
+    geometry = GridGeometry(0.5, 8, 5, origin_x=-1.0)
+    values = np.random.default_rng(0).choice([-1, 0, 100], size=geometry.shape).astype(np.int8)
+    graph = NodeGraph([GridPublisher], context=ros.context, multithreaded=False)
+    try:
+        graph.node('grid_publisher').publish_grid(values, geometry)
+        for _ in range(20):
+            graph.spin_once(0.01)
+        # The listener joins after the grid was published; transient-local QoS delivers it.
+        late = GridListener(context=ros.context)
+        graph.add([late])
+        deadline_steps = 500
+        while not late.received.messages and deadline_steps:
+            graph.spin_once(0.01)
+            deadline_steps -= 1
+        assert len(late.received) == 1
+        got, got_geometry = occupancy_msg_to_grid(late.received.last)
+        np.testing.assert_array_equal(got, values)
+        assert got_geometry == geometry
+    finally:
+        graph.shutdown()
+
+
+def test_node_graph_passes_parameters_by_node_name(ros):
+    graph = NodeGraph([ToyNode, GridListener], context=ros.context, parameters={'toy': {'gain': 1.25}})
+    try:
+        assert graph.node('toy').params.gain == 1.25
+        with pytest.raises(KeyError):
+            graph.node('nobody')
+    finally:
+        graph.shutdown()
