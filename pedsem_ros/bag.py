@@ -171,6 +171,15 @@ class BagWriter:
         self._writer.write(self._connections[topic], int(t_ns), serialize_message(msg))
         self.count += 1
 
+    def write_raw(self, topic: str, msgtype: str, data: bytes, t_ns: int) -> None:
+        """Record an already CDR-serialised message (what a raw subscription receives)."""
+        if topic not in self._connections:
+            self.add_topic(topic, msgtype)
+        elif self._connections[topic].msgtype != msgtype:
+            raise BagError(f'topic {topic!r} has type {self._connections[topic].msgtype}, got {msgtype}')
+        self._writer.write(self._connections[topic], int(t_ns), bytes(data))
+        self.count += 1
+
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()

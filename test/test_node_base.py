@@ -136,3 +136,34 @@ def test_node_graph_passes_parameters_by_node_name(ros):
             graph.node('nobody')
     finally:
         graph.shutdown()
+
+
+def test_message_accounting_and_reliable_inputs(ros):
+    from std_msgs.msg import String
+
+    from pedsem_ros.nodes.qos import SENSOR_QOS
+
+    class Echo(PedsemNode):
+        NODE_NAME = 'echo'
+
+        def __init__(self, **kwargs):
+            super().__init__(self.NODE_NAME, **kwargs)
+            self.out = self.create_publisher(String, 'echo_out', 10)
+            self.sub = self.create_subscription(String, 'echo_in', lambda m: self.out.publish(m), SENSOR_QOS)
+
+    echo = ros.add(Echo(context=ros.context, reliable_inputs=True))
+    assert echo.sub.qos_profile.reliability == rclpy.qos.ReliabilityPolicy.RELIABLE
+    assert echo.subscribed_topics == ['/echo_in']
+    source = ros.node('source')
+    pub = source.create_publisher(String, 'echo_in', 10)
+    sink = Collector()
+    source.create_subscription(String, 'echo_out', sink, 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() == 1 and echo.out.get_subscription_count() == 1)
+    for i in range(5):
+        pub.publish(String(data=str(i)))
+    assert ros.spin_until(lambda: len(sink) == 5)
+    inputs, outputs = echo.io_snapshot()
+    assert inputs == {'/echo_in': 5} and outputs == {'/echo_out': 5}
+    plain = Echo(context=ros.context)
+    assert plain.sub.qos_profile.reliability == rclpy.qos.ReliabilityPolicy.BEST_EFFORT
+    plain.destroy_node()

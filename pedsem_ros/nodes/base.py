@@ -30,8 +30,10 @@ parameter of ``PARAMETERS`` and the same defaults.
 from __future__ import annotations
 
 import collections
+import copy
 import dataclasses
 import sys
+import threading
 import time
 import types
 from pathlib import Path
@@ -42,10 +44,17 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 __all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory']
 
 Validator = Callable[[Any], 'str | None']
+#: History depth of sensor subscriptions under ``reliable_inputs`` (replay bursts stay below it).
+REPLAY_INPUT_DEPTH = 200
+#: Topics every node has, left out of the message accounting.
+_SYSTEM_TOPICS = frozenset({'/parameter_events', '/rosout'})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,7 +147,15 @@ class PedsemNode(Node):
     #: Seconds between two log lines of the same error reason.
     ERROR_LOG_PERIOD: ClassVar[float] = 5.0
 
-    def __init__(self, node_name: str, **kwargs: Any) -> None:
+    def __init__(self, node_name: str, *, reliable_inputs: bool = False, **kwargs: Any) -> None:
+        # Message accounting, set up before Node.__init__, which may already subscribe to /clock.
+        # ``pedsem replay`` compares these counts to know when every published message has been
+        # processed, so that it can replay as fast as the nodes go without dropping any.
+        self._io_lock = threading.Lock()
+        self.input_counts: collections.Counter[str] = collections.Counter()
+        self.output_counts: collections.Counter[str] = collections.Counter()
+        self.subscribed_topics: list[str] = []
+        self._reliable_inputs = bool(reliable_inputs)
         super().__init__(node_name, **kwargs)
         self._param_specs = {p.name: p for p in self.PARAMETERS}
         self.error_counts: collections.Counter[str] = collections.Counter()
@@ -175,6 +192,54 @@ class PedsemNode(Node):
 
     def on_parameters_changed(self, names: list[str]) -> None:
         """Hook: called after parameters ``names`` changed at run time."""
+
+    # ---- message accounting -----------------------------------------------------------------
+    def create_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
+                            qos_profile: QoSProfile | int, **kwargs: Any) -> Subscription:
+        """``Node.create_subscription`` that counts processed messages per resolved topic.
+
+        With ``reliable_inputs`` (set by ``pedsem replay``), a best-effort profile is made
+        reliable and its history at least :data:`REPLAY_INPUT_DEPTH` deep, so that neither the
+        middleware nor the reader's history drops a replayed message.
+        """
+        if isinstance(qos_profile, QoSProfile) and self._reliable_inputs \
+                and qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT:
+            qos_profile = copy.copy(qos_profile)
+            qos_profile.reliability = ReliabilityPolicy.RELIABLE
+            qos_profile.depth = max(qos_profile.depth, REPLAY_INPUT_DEPTH)
+        resolved = self.resolve_topic_name(topic)
+        self.subscribed_topics.append(resolved)
+
+        def counted(msg: Any) -> None:
+            try:
+                callback(msg)
+            finally:
+                with self._io_lock:
+                    self.input_counts[resolved] += 1
+
+        return super().create_subscription(msg_type, topic, counted, qos_profile, **kwargs)
+
+    def create_publisher(self, msg_type: Any, topic: str, qos_profile: QoSProfile | int,
+                         **kwargs: Any) -> Publisher:
+        """``Node.create_publisher`` that counts published messages per resolved topic."""
+        publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
+        resolved = publisher.topic_name
+        if resolved in _SYSTEM_TOPICS:
+            return publisher
+        publish = publisher.publish
+
+        def counted_publish(msg: Any) -> None:
+            with self._io_lock:
+                self.output_counts[resolved] += 1
+            publish(msg)
+
+        publisher.publish = counted_publish
+        return publisher
+
+    def io_snapshot(self) -> tuple[dict[str, int], dict[str, int]]:
+        """Copies of ``(input_counts, output_counts)``, taken under the lock."""
+        with self._io_lock:
+            return dict(self.input_counts), dict(self.output_counts)
 
     # ---- bad input -----------------------------------------------------------------------------
     def count_error(self, reason: str, message: str) -> None:

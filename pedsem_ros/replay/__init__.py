@@ -1,0 +1,1 @@
+"""Offline replay of bags through the node graph under simulated time (``pedsem replay``)."""

@@ -1,0 +1,44 @@
+"""A recorder node: writes every message of the chosen topics, serialised, to an mcap bag."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Iterable
+
+from ..bag import BagWriter
+from ..nodes.base import PedsemNode
+from ..nodes.qos import STREAM_QOS
+
+__all__ = ['RecorderNode']
+
+
+class RecorderNode(PedsemNode):
+    """Subscribes raw (no deserialisation) and records with the node clock (sim time in replay)."""
+
+    NODE_NAME = 'recorder'
+
+    def __init__(self, path: str | Path, topics: Iterable[tuple[str, str, type]], latched: Iterable[str] = (),
+                 **kwargs: Any) -> None:
+        super().__init__(self.NODE_NAME, **kwargs)
+        topics = list(topics)
+        self._writer = BagWriter(path, storage='mcap', latched=[self.resolve_topic_name(t) for t in latched])
+        self.recorded = 0
+        for topic, msgtype, msg_class in topics:
+            resolved = self.resolve_topic_name(topic)
+            self._writer.add_topic(resolved, msgtype)
+            self.create_subscription(msg_class, topic, self._make_callback(resolved, msgtype), STREAM_QOS, raw=True)
+
+    def _make_callback(self, topic: str, msgtype: str):
+        def record(data: bytes) -> None:
+            if self._writer is None:
+                return
+            self._writer.write_raw(topic, msgtype, data, self.get_clock().now().nanoseconds)
+            self.recorded += 1
+        return record
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def on_shutdown(self) -> None:
+        self.close()
