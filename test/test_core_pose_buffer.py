@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pedsem_ros.core.geometry import Pose2D
-from pedsem_ros.core.pose_buffer import ExtrapolationError, PoseBuffer, PoseBufferError
+from pedsem_ros.core.pose_buffer import ExtrapolationError, PlanarPoseBuffer, PoseBuffer, PoseBufferError
 
 
 def test_linear_interpolation_and_slerp():
@@ -43,12 +43,12 @@ def test_out_of_order_insert_and_vectorised_lookup():
 
 
 def test_bounded_by_duration_and_size():
-    buf = PoseBuffer(max_duration=1.0, max_size=50)
+    buf = PoseBuffer(max_duration=1.0, capacity=50)
     for i in range(1000):
         buf.add(i * 0.01, Pose2D(i, 0, 0))
     assert len(buf) <= 101 and buf.newest == pytest.approx(9.99)
     assert buf.oldest >= 9.99 - 1.0 - 1e-9
-    small = PoseBuffer(max_duration=100.0, max_size=50)
+    small = PoseBuffer(max_duration=100.0, capacity=50)
     for i in range(200):
         small.add(float(i), Pose2D())
     assert len(small) == 50
@@ -56,3 +56,32 @@ def test_bounded_by_duration_and_size():
         buf.add(1.0, Pose2D())
     with pytest.raises(ExtrapolationError, match='empty'):
         PoseBuffer().lookup(0.0)
+
+
+def test_planar_buffer_matches_the_3d_buffer():
+    rng = np.random.default_rng(4)
+    ref = PoseBuffer(max_duration=3.0, max_extrapolation=0.05, capacity=100000)
+    hist = PlanarPoseBuffer(max_duration=3.0, max_extrapolation=0.05, capacity=64)   # forces trimming
+    stamps = np.cumsum(rng.uniform(0.01, 0.03, 400))
+    order = np.arange(len(stamps))
+    order[100:110] = order[100:110][::-1]               # a few out of order
+    for i in order:
+        pose = Pose2D(rng.normal(), rng.normal(), rng.uniform(-math.pi, math.pi))
+        ref.add(stamps[i], pose)
+        hist.add(stamps[i], pose)
+    assert hist.newest == ref.newest
+    for t in rng.uniform(hist.oldest, hist.newest + 0.04, 200):      # the reference keeps more history
+        a, b = hist.lookup(t), ref.lookup_pose2d(t)
+        assert (a.x, a.y) == pytest.approx((b.x, b.y), abs=1e-9)
+        assert math.cos(a.yaw - b.yaw) == pytest.approx(1.0, abs=1e-6)     # slerp about z == shortest arc
+    with pytest.raises(ExtrapolationError):
+        hist.lookup(hist.newest + 0.1)
+    with pytest.raises(PoseBufferError):
+        hist.add(hist.newest, Pose2D())
+    with pytest.raises(PoseBufferError):
+        hist.add(hist.newest - 5.0, Pose2D())
+    assert len(hist) <= 64 and hist.newest - hist.oldest <= 3.0 + 1e-9
+    many = hist.lookup_many(np.array([hist.oldest, 0.5 * (hist.oldest + hist.newest), hist.newest]))
+    for row, t in zip(many, (hist.oldest, 0.5 * (hist.oldest + hist.newest), hist.newest)):
+        single = hist.lookup(t)
+        assert row == pytest.approx((single.x, single.y, single.yaw), abs=1e-9)

@@ -26,6 +26,12 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 
 
+def _wrap_scalar(angle: float) -> float:
+    """:func:`wrap_angle` for one float, without numpy (poses are built per message)."""
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
 def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray | float:
     """Signed smallest difference ``a - b`` in (-pi, pi] (rad)."""
     return wrap_angle(np.asarray(a) - np.asarray(b))
@@ -173,7 +179,7 @@ class Pose2D:
     def __post_init__(self) -> None:
         object.__setattr__(self, 'x', float(self.x))
         object.__setattr__(self, 'y', float(self.y))
-        object.__setattr__(self, 'yaw', float(wrap_angle(self.yaw)))
+        object.__setattr__(self, 'yaw', _wrap_scalar(float(self.yaw)))
 
     def __matmul__(self, other: 'Pose2D') -> 'Pose2D':
         c, s = math.cos(self.yaw), math.sin(self.yaw)
