@@ -21,7 +21,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosidl_parser import definition as idl
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 __all__ = ['BagError', 'BagMessage', 'BagWriter', 'BagReader', 'message_class', 'msgtype_of', 'rosbags_to_rclpy']
@@ -129,20 +129,33 @@ class BagWriter:
     Topics are registered on first use with the message's type. Topics named in ``latched``
     are recorded with transient-local QoS, so that players republish them latched.
 
+    ``compression='zstd'`` compresses the storage (mcap chunks, or the sqlite3 file's blobs).
+    ``canonical=True`` re-encodes every message with rosbags, which writes zeros into the CDR
+    alignment padding. rclpy's serializer leaves those bytes uninitialised, so only a canonical
+    writer gives byte-identical bags for identical messages (the simulator needs that for "same
+    seed, same bag"). It costs a decode and an encode per message.
+
     >>> with BagWriter('out_bag') as bag:            # doctest: +SKIP
     ...     bag.write('scan', scan_msg, t_ns)
     """
 
-    def __init__(self, path: str | Path, storage: str = 'mcap', latched: Iterable[str] = ()) -> None:
+    def __init__(self, path: str | Path, storage: str = 'mcap', latched: Iterable[str] = (),
+                 compression: str | None = None, canonical: bool = False) -> None:
         self.path = Path(path)
         plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
         if storage not in plugins:
             raise BagError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
+        if compression not in (None, 'zstd'):
+            raise BagError(f"compression must be None or 'zstd', got {compression!r}")
         if self.path.exists():
             raise BagError(f'{self.path} already exists; rosbag2 writes a new directory')
         self._writer = Writer(self.path, version=9, storage_plugin=plugins[storage])
+        if compression == 'zstd':
+            self._writer.set_compression(CompressionMode.STORAGE if storage == 'mcap' else CompressionMode.MESSAGE,
+                                         CompressionFormat.ZSTD)
         self._connections: dict[str, Any] = {}
         self._latched = set(latched)
+        self._canonical = bool(canonical)
         self.count = 0
         try:
             self._writer.open()
@@ -168,7 +181,10 @@ class BagWriter:
             self.add_topic(topic, msgtype)
         elif self._connections[topic].msgtype != msgtype:
             raise BagError(f'topic {topic!r} has type {self._connections[topic].msgtype}, got {msgtype}')
-        self._writer.write(self._connections[topic], int(t_ns), serialize_message(msg))
+        data = serialize_message(msg)
+        if self._canonical:
+            data = _ROS2_TYPESTORE.serialize_cdr(_ROS2_TYPESTORE.deserialize_cdr(data, msgtype), msgtype)
+        self._writer.write(self._connections[topic], int(t_ns), data)
         self.count += 1
 
     def write_raw(self, topic: str, msgtype: str, data: bytes, t_ns: int) -> None:

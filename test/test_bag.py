@@ -160,3 +160,20 @@ def test_reads_real_ros1_bag_as_rclpy_messages(shared_data):
     assert isinstance(seen['/training_scan'], LaserScan) and len(seen['/training_scan'].ranges) > 100
     assert isinstance(seen['/leg_cluster_positions'], PoseArray)
     assert seen['/training_scan'].header.frame_id
+
+
+def test_canonical_compressed_writer_is_byte_deterministic(tmp_path):
+    # Same bag name in two folders: rosbags embeds the file name in the mcap's metadata.
+    for run in ('one', 'two'):
+        (tmp_path / run).mkdir()
+        with BagWriter(tmp_path / run / 'bag', canonical=True, compression='zstd') as bag:
+            for i in range(20):
+                bag.write('odom', odom(i), 1_000 + i)
+                bag.write('scan', scan(i), 1_000 + i)
+    one, two = ((tmp_path / run / 'bag' / 'bag.mcap').read_bytes() for run in ('one', 'two'))
+    assert one == two
+    with BagReader(tmp_path / 'one' / 'bag') as bag:
+        odoms = [m.msg for m in bag.messages(topics=['odom'])]
+    assert odoms == [odom(i) for i in range(20)]
+    with pytest.raises(BagError, match='compression'):
+        BagWriter(tmp_path / 'three', compression='lz4')

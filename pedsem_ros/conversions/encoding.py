@@ -4,6 +4,7 @@ pedsem_ros ships no compiled interface package, so its own data travels as ``Poi
 with named fields. Each encoder takes a structured numpy array of the dtype below. Each decoder
 checks that every required field is present with its type (extra fields are ignored) and
 returns a packed array of that dtype. A message that does not match raises :class:`EncodingError`.
+The dtypes themselves live in :mod:`pedsem_ros.core.records` (re-exported here).
 """
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ import numpy as np
 from sensor_msgs.msg import PointCloud2
 
 from ..core.grid import GridGeometry, GridMap
+from ..core.records import (CAMERA_NO_VERDICT, CAMERA_REJECTED, CAMERA_VERIFIED, DETECTION_DTYPE,
+                            GROUND_TRUTH_DTYPE, TRACK_CONFIRMED, TRACK_DTYPE, TRACK_ENDED, TRACK_TENTATIVE)
 from ..core.tracks import COMPLETED_TRACK_DTYPE
 from .pointcloud import PointCloudError, array_to_pointcloud2, pointcloud2_to_array
 
@@ -28,35 +31,6 @@ __all__ = [
 
 class EncodingError(ValueError):
     """A message does not follow the encoding of docs/interfaces.md."""
-
-
-CAMERA_NO_VERDICT, CAMERA_REJECTED, CAMERA_VERIFIED = -1, 0, 1
-TRACK_TENTATIVE, TRACK_CONFIRMED, TRACK_ENDED = 0, 1, 2
-
-#: ``pedestrians/detections`` (frame base_link).
-DETECTION_DTYPE = np.dtype([
-    ('x', '<f4'), ('y', '<f4'), ('z', '<f4'),
-    ('score', '<f4'), ('confidence', '<f4'), ('width', '<f4'),
-    ('n_points', '<u4'), ('n_layers', 'u1'), ('camera', 'i1'),
-])
-
-#: ``pedestrians/tracked`` (odom) and ``pedestrians/tracked_map`` (map).
-TRACK_DTYPE = np.dtype([
-    ('track_id', '<u4'),
-    ('x', '<f4'), ('y', '<f4'), ('z', '<f4'),
-    ('vx', '<f4'), ('vy', '<f4'),
-    ('cov_xx', '<f4'), ('cov_xy', '<f4'), ('cov_yy', '<f4'),
-    ('cov_vxvx', '<f4'), ('cov_vxvy', '<f4'), ('cov_vyvy', '<f4'),
-    ('age', '<f4'), ('hits', '<u4'), ('status', 'u1'),
-])
-
-#: ``ground_truth/pedestrians`` (map) and ``ground_truth/pedestrians_base`` (base_link).
-GROUND_TRUTH_DTYPE = np.dtype([
-    ('person_id', '<u4'),
-    ('x', '<f4'), ('y', '<f4'), ('z', '<f4'),
-    ('vx', '<f4'), ('vy', '<f4'),
-    ('kind', 'u1'),
-])
 
 
 def _encode(points: np.ndarray, dtype: np.dtype, frame_id: str, stamp) -> PointCloud2:

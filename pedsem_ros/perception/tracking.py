@@ -44,28 +44,18 @@ from typing import Optional
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from pedsem_ros.core.records import TRACK_CONFIRMED, TRACK_DTYPE, TRACK_ENDED, TRACK_TENTATIVE
+
 __all__ = [
     'TRACK_STATE_DTYPE', 'STATUS_TENTATIVE', 'STATUS_CONFIRMED', 'STATUS_ENDED',
     'TrackingError', 'OutOfOrderError', 'TrackerStats', 'MultiTargetTracker',
     'base_to_odom',
 ]
 
-STATUS_TENTATIVE = 0
-STATUS_CONFIRMED = 1
-STATUS_ENDED = 2
-
 #: One row per track and cycle: the "tracked pedestrians" encoding of docs/interfaces.md
 #: (positions m, velocities m/s, covariances m^2 and m^2/s^2, age s, in the tracker's frame).
-TRACK_STATE_DTYPE = np.dtype([
-    ('track_id', '<u4'),
-    ('x', '<f4'), ('y', '<f4'), ('z', '<f4'),
-    ('vx', '<f4'), ('vy', '<f4'),
-    ('cov_xx', '<f4'), ('cov_xy', '<f4'), ('cov_yy', '<f4'),
-    ('cov_vxvx', '<f4'), ('cov_vxvy', '<f4'), ('cov_vyvy', '<f4'),
-    ('age', '<f4'),
-    ('hits', '<u4'),
-    ('status', 'u1'),
-])
+TRACK_STATE_DTYPE = TRACK_DTYPE
+STATUS_TENTATIVE, STATUS_CONFIRMED, STATUS_ENDED = TRACK_TENTATIVE, TRACK_CONFIRMED, TRACK_ENDED
 
 
 class TrackingError(ValueError):
