@@ -1,0 +1,89 @@
+"""Pedestrian intensity (paper Section IV-A.1): the feature of the path MRF.
+
+``I = I_local * I_global`` with, for the distinct-track count ``N`` of a cell,
+
+* ``I_local = N / max(N over the l x l window centred on the cell)`` (0 where the window is
+  empty): normalises against local observation effort, like an adaptive threshold;
+* ``I_global = 1 / (1 + exp(-(N - N_exp))) - 1 / (1 + exp(N_exp))``: a logistic in ``N`` that
+  rises fastest around ``N_exp``, the expected count on a path, shifted so that ``N = 0`` gives 0.
+
+``N`` counts distinct tracks whose polyline passes through the cell (method notes): each track
+is rasterised once, so a slow or standing pedestrian does not inflate it. The activity learner
+publishes it as the ``track_count`` layer; :func:`distinct_track_count` computes it here too
+(for tests and for track sets that come without an activity model).
+"""
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+import scipy.ndimage as ndi
+from scipy.special import expit
+
+from pedsem_ros.core.grid import GridGeometry
+
+__all__ = ['pedestrian_intensity', 'local_factor', 'global_factor', 'distinct_track_count']
+
+
+def _window_size(window_cells: int) -> int:
+    """Window side: the offsets a, b run over the integers in [-l/2, l/2], so 2*floor(l/2) + 1."""
+    if int(window_cells) != window_cells or window_cells < 1:
+        raise ValueError(f'intensity window must be a positive integer number of cells, got {window_cells!r}')
+    return 2 * (int(window_cells) // 2) + 1
+
+
+def local_factor(count: np.ndarray, window_cells: int) -> np.ndarray:
+    """``N / max(N in the l x l window)``, 0 where the whole window is empty (cells beyond the map count 0)."""
+    count = np.asarray(count, dtype=np.float64)
+    if np.any(count < 0) or not np.all(np.isfinite(count)):
+        raise ValueError('track counts must be finite and non-negative')
+    window_max = ndi.maximum_filter(count, size=_window_size(window_cells), mode='constant', cval=0.0)
+    return np.divide(count, window_max, out=np.zeros_like(count), where=window_max > 0)
+
+
+def global_factor(count: np.ndarray, expected_count: float) -> np.ndarray:
+    """Shifted logistic ``sigmoid(N - N_exp) - sigmoid(-N_exp)``, in [0, 1 - sigmoid(-N_exp))."""
+    count = np.asarray(count, dtype=np.float64)
+    return expit(count - expected_count) - expit(-expected_count)
+
+
+def pedestrian_intensity(count: np.ndarray, window_cells: int, expected_count: float) -> np.ndarray:
+    """Pedestrian intensity ``I_local * I_global`` of every cell (dimensionless, in [0, 1)).
+
+    Args:
+        count: distinct-track count ``N`` per cell, ``(height, width)``; NaN is read as 0.
+        window_cells: ``l``, the side of the local normalisation window, cells.
+        expected_count: ``N_exp``, the expected count on a path cell (tracks).
+    """
+    count = np.nan_to_num(np.asarray(count, dtype=np.float64), nan=0.0)
+    return (local_factor(count, window_cells) * global_factor(count, expected_count)).astype(np.float32)
+
+
+def distinct_track_count(polylines: Iterable[np.ndarray], geometry: GridGeometry) -> np.ndarray:
+    """Number of distinct polylines (tracks, ``(n, 2)`` positions in the grid frame, m) through each cell.
+
+    Each segment is sampled every quarter cell, so a cell a segment passes through is hit
+    unless the segment only grazes its corner; each (track, cell) pair counts once.
+    """
+    res = geometry.resolution
+    keys = []
+    for number, xy in enumerate(polylines):
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if len(xy) == 0:
+            continue
+        if len(xy) == 1:
+            points = xy
+        else:
+            start, end = xy[:-1], xy[1:]
+            steps = np.maximum(1, np.ceil(np.hypot(*(end - start).T) / (0.25 * res)).astype(np.int64))
+            segment = np.repeat(np.arange(len(start)), steps + 1)
+            offset = np.arange(segment.size) - np.repeat(np.cumsum(steps + 1) - (steps + 1), steps + 1)
+            frac = offset / np.repeat(steps, steps + 1)
+            points = start[segment] + frac[:, None] * (end - start)[segment]
+        rows, cols = geometry.world_to_cell(points[:, 0], points[:, 1])
+        inside = geometry.in_bounds(rows, cols)
+        keys.append(np.unique(rows[inside] * geometry.width + cols[inside]))
+    if not keys:
+        return np.zeros(geometry.shape, dtype=np.float32)
+    flat = np.concatenate(keys)
+    return np.bincount(flat, minlength=geometry.size).reshape(geometry.shape).astype(np.float32)

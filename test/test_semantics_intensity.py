@@ -1,0 +1,59 @@
+"""Pedestrian intensity: local and global factors, distinct-track counting."""
+import math
+
+import numpy as np
+import pytest
+
+from pedsem_ros.core.grid import GridGeometry
+from pedsem_ros.semantics.intensity import distinct_track_count, global_factor, local_factor, pedestrian_intensity
+
+
+def test_local_factor_normalises_by_the_window_maximum():
+    count = np.zeros((5, 9))
+    count[2, 1] = 4.0
+    count[2, 2] = 2.0
+    count[2, 7] = 10.0
+    local = local_factor(count, 3)
+    assert local[2, 1] == 1.0 and local[2, 2] == 0.5 and local[2, 7] == 1.0
+    assert local[0, 0] == 0.0  # empty window
+    # l = 4 has offsets in [-2, 2]: a 5 x 5 window, so (2, 2) still does not see (2, 7).
+    assert local_factor(count, 4)[2, 2] == 0.5
+    # A window of 13 (offsets up to 6) sees the busy cell six columns away, which suppresses
+    # the quiet one; 11 (offsets up to 5) does not.
+    assert local_factor(count, 13)[2, 1] == pytest.approx(0.4)
+    assert local_factor(count, 11)[2, 1] == 1.0
+    with pytest.raises(ValueError):
+        local_factor(count, 0)
+    with pytest.raises(ValueError):
+        local_factor(-count, 3)
+
+
+def test_global_factor_known_values():
+    n_exp = 5.0
+    values = global_factor(np.array([0.0, 5.0, 1e3]), n_exp)
+    assert values[0] == pytest.approx(0.0)
+    assert values[1] == pytest.approx(0.5 - 1.0 / (1.0 + math.exp(5.0)))
+    assert values[2] == pytest.approx(1.0 - 1.0 / (1.0 + math.exp(5.0)))
+    assert np.all(np.diff(global_factor(np.arange(20.0), n_exp)) > 0)
+
+
+def test_intensity_is_the_product_and_reads_nan_as_zero():
+    count = np.array([[0.0, 3.0, 6.0], [np.nan, 6.0, 1.0]])
+    intensity = pedestrian_intensity(count, 3, 5.0)
+    expected = local_factor(np.nan_to_num(count), 3) * global_factor(np.nan_to_num(count), 5.0)
+    np.testing.assert_allclose(intensity, expected, rtol=1e-6)
+    assert intensity.dtype == np.float32 and intensity[1, 0] == 0.0
+
+
+def test_distinct_track_count_counts_each_track_once_per_cell():
+    g = GridGeometry(1.0, 10, 4)
+    walker = np.column_stack([np.linspace(0.5, 9.5, 10), np.full(10, 1.5)])
+    # A slow pedestrian: 500 points dithering in one cell still counts once there.
+    slow = np.column_stack([np.full(500, 4.5), np.linspace(1.2, 1.8, 500)])
+    count = distinct_track_count([walker, slow], g)
+    assert count[1].tolist() == [1, 1, 1, 1, 2, 1, 1, 1, 1, 1]
+    assert count[[0, 2, 3]].sum() == 0
+    # A diagonal segment marks every cell it passes through (no gaps from sparse samples).
+    diagonal = distinct_track_count([np.array([[0.5, 0.5], [3.5, 3.5]])], g)
+    assert all(diagonal[i, i] == 1 for i in range(4))
+    assert distinct_track_count([], g).sum() == 0
