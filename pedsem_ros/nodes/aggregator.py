@@ -191,6 +191,16 @@ class AggregatorNode(PedsemNode):
         """True while the store is being republished."""
         return self._republish_after is not None
 
+    def flush(self) -> None:
+        """Complete, store and publish every open track now (end of a drive or of a replay)."""
+        if self.store is not None:
+            self._complete(self.core.flush())
+
+    def reset(self) -> None:
+        """Forget the open tracks and stamps without storing (after :meth:`flush`, between drives)."""
+        self.core = TrackAggregator(**{k: getattr(self.params, k) for k in CORE_KEYS})
+        self._reported = {}
+
     # ------------------------------------------------------------------ life cycle
     def on_shutdown(self) -> None:
         """Complete and store the open tracks (if configured), retry failed writes, close the store."""

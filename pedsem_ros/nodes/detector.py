@@ -229,6 +229,11 @@ class DetectorNode(PedsemNode):
         if not sources:
             self.get_logger().warning('use_laser_scan and use_point_cloud are both false: nothing to detect')
 
+    def reset(self) -> None:
+        """Forget every per-drive state (scan and image pairing, stamps); used between replayed drives."""
+        self.engine = self._build_engine()
+        self._camera_live = False
+
     # ------------------------------------------------------------------ configuration
     def _build_engine(self) -> DetectionEngine:
         p = self.params

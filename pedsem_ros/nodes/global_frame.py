@@ -82,6 +82,11 @@ class GlobalFrameNode(PedsemNode):
         self.create_subscription(PointCloud2, topics.TRACKED, self._on_tracks, STREAM_QOS)
         self._idle_timer = self.create_timer(0.25, self._on_idle_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def reset(self) -> None:
+        """Forget odometry, localisation and held messages (between replayed drives)."""
+        self.core = GlobalFrameTransformer(**{k: getattr(self.params, k) for k in CORE_KEYS})
+        self._reported = {}
+
     # ------------------------------------------------------------------ callbacks
     def _on_odometry(self, msg: Odometry) -> None:
         self._last_input_wall = time.monotonic()

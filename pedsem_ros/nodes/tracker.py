@@ -118,6 +118,12 @@ class TrackerNode(PedsemNode):
         self.create_subscription(Odometry, topics.ODOM, self._on_odometry, SENSOR_QOS)
         self.create_subscription(PointCloud2, topics.DETECTIONS, self._on_detections, STREAM_QOS)
 
+    def reset(self) -> None:
+        """Drop every track, the odometry and the held detections (between replayed drives)."""
+        self.tracker = MultiTargetTracker(**{k: getattr(self.params, k) for k in TRACKER_KEYS})
+        self.odometry.clear()
+        self._held.clear()
+
     def on_parameters_changed(self, names: list[str]) -> None:
         # Hyperparameters take effect at once (the gate follows gate_probability); live tracks are kept.
         for name in names:
