@@ -1,0 +1,191 @@
+"""End-to-end activity learning: completed tracks -> the activity layer ``A_ij`` of every cell (paper III).
+
+Pipeline (tracks in ``map``):
+
+1. classify every track as moving / static / noisy (:mod:`.track_classification`); only moving
+   tracks go on;
+2. cluster the moving tracks into A and B by Algorithm 1 (:mod:`.clustering`);
+3. training tuples: those of cluster A, plus those of cluster B with the velocity turned by 180 deg
+   (``v -> -v``; the speed is unchanged), so the model stands for both directions;
+4. three GP regressions on position (:mod:`.gp`): speed, ``v_x`` and ``v_y``, each with its own
+   hyperparameters (run concurrently in ``n_jobs`` threads);
+5. per cell: ``speed_mean/var``, ``vx_mean/var``, ``vy_mean/var``, the circular mean and variance of
+   the projected normal ``N((mu_vx, mu_vy), diag(var_vx, var_vy))`` (:mod:`.circular`), the count
+   of distinct moving tracks through the cell (:mod:`.track_counts`) and ``observed`` (every
+   GP's posterior variance below ``observed_var_ratio`` x its prior variance; the speed GP alone
+   would not do, as a near-constant speed field learns a length scale of tens of metres).
+
+The layers are exactly those of the "Activity layers" table of docs/interfaces.md
+(:data:`ACTIVITY_LAYERS`), predicted in row bands so memory stays bounded on a 1.07 M-cell grid.
+"""
+from __future__ import annotations
+
+import contextlib
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..core.grid import GridGeometry, GridMap
+from ..core.tracks import Track
+from .circular import projected_normal_direction
+from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
+from .gp import SparseGPRegressor
+from .track_classification import TrackClass, TrackClassifier
+from .track_counts import track_counts
+
+try:  # threadpoolctl is a dependency of scikit-learn.
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover - scikit-learn always brings it
+    threadpool_limits = None
+
+__all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'ActivityModel', 'training_tuples']
+
+#: Layer names of ``activity/layers`` (docs/interfaces.md, "Activity layers"), in order.
+ACTIVITY_LAYERS = ('speed_mean', 'speed_var', 'vx_mean', 'vx_var', 'vy_mean', 'vy_var',
+                   'direction_mean', 'direction_var', 'track_count', 'observed')
+#: The three regressions, in the order of the layers.
+GP_TARGETS = ('speed', 'vx', 'vy')
+
+
+class ActivityModelError(ValueError):
+    """The activity model cannot be learned from these tracks (e.g. no moving track)."""
+
+
+def training_tuples(tracks: Sequence[Track], clusters: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Positions (n, 2) and targets ``speed``, ``vx``, ``vy`` with cluster B turned by 180 deg."""
+    if len(tracks) == 0:
+        return np.zeros((0, 2)), {name: np.zeros(0) for name in GP_TARGETS}
+    xy = np.concatenate([t.xy for t in tracks])
+    sign = np.concatenate([np.full(len(t), 1.0 if c == CLUSTER_A else -1.0) for t, c in zip(tracks, clusters)])
+    v = np.concatenate([t.v for t in tracks]) * sign[:, None]
+    return xy, {'speed': np.hypot(v[:, 0], v[:, 1]), 'vx': v[:, 0], 'vy': v[:, 1]}
+
+
+def _blas_limit(threads: int | None):
+    if threads is None or threadpool_limits is None:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=int(threads), user_api='blas')
+
+
+class ActivityModel:
+    """Learn the activity layer from completed tracks (module docstring).
+
+    Args:
+        classifier: the track classifier (default thresholds if None).
+        distance_const: the constant ``c`` of the clustering similarity, m.
+        gp_params: keyword arguments of :class:`~pedsem_ros.activity.gp.SparseGPRegressor`, for
+            all three GPs, or a mapping ``{'speed': {...}, 'vx': {...}, 'vy': {...}}``.
+        observed_var_ratio: a cell is observed when each GP's variance is below ``ratio`` x its prior.
+        n_jobs: threads that fit and predict the three GPs concurrently.
+        blas_threads: BLAS threads while learning (None leaves the library default). One thread
+            per job avoids OpenBLAS oversubscription on small matrices.
+        random_state: seed of the GPs' subsampling and restarts.
+
+    Attributes set by :meth:`fit`: ``track_classes_`` (per input track), ``track_features_``,
+    ``moving_tracks_``, ``clusters_`` (per moving track), ``clustering_``, ``gps_`` (dict by
+    target), ``n_tuples_``, ``fit_seconds_``.
+    """
+
+    def __init__(self, classifier: TrackClassifier | None = None, distance_const: float = 1.0,
+                 gp_params: Mapping[str, Any] | None = None, observed_var_ratio: float = 0.5,
+                 n_jobs: int = 2, blas_threads: int | None = 1, random_state: int = 0) -> None:
+        self.classifier = classifier
+        self.distance_const = distance_const
+        self.gp_params = gp_params
+        self.observed_var_ratio = observed_var_ratio
+        self.n_jobs = n_jobs
+        self.blas_threads = blas_threads
+        self.random_state = random_state
+
+    def _gp_kwargs(self, target: str) -> dict[str, Any]:
+        params = dict(self.gp_params or {})
+        if set(params) & set(GP_TARGETS):
+            params = dict(params.get(target, {}))
+        params.setdefault('random_state', self.random_state)
+        return params
+
+    def fit(self, tracks: Sequence[Track]) -> 'ActivityModel':
+        """Classify, cluster and learn the three GPs from ``tracks`` (in ``map``)."""
+        start = time.perf_counter()
+        if not (0.0 < self.observed_var_ratio <= 1.0):
+            raise ActivityModelError('observed_var_ratio must be in (0, 1]')
+        classifier = self.classifier if self.classifier is not None else TrackClassifier()
+        with _blas_limit(self.blas_threads):
+            self.track_features_ = classifier.features(tracks)
+            self.track_classes_ = classifier.classify_features(self.track_features_)
+            moving = [t for t, c in zip(tracks, self.track_classes_) if c == TrackClass.MOVING]
+            if not moving:
+                raise ActivityModelError(f'no moving track among {len(tracks)} tracks')
+            self.moving_tracks_ = moving
+            self.clustering_ = BidirectionalClustering(self.distance_const).fit(moving)
+            self.clusters_ = self.clustering_.labels_
+            X, targets = training_tuples(moving, self.clusters_)
+            self.n_tuples_ = len(X)
+
+            def fit_one(target: str) -> SparseGPRegressor:
+                return SparseGPRegressor(**self._gp_kwargs(target)).fit(X, targets[target])
+
+            with ThreadPoolExecutor(max_workers=max(1, int(self.n_jobs))) as pool:
+                fitted = list(pool.map(fit_one, GP_TARGETS))
+        self.gps_ = dict(zip(GP_TARGETS, fitted))
+        self.fit_seconds_ = time.perf_counter() - start
+        return self
+
+    # ---- outputs ---------------------------------------------------------------------------------
+    def predict_layers(self, geometry: GridGeometry) -> GridMap:
+        """The activity layers (:data:`ACTIVITY_LAYERS`) on ``geometry`` (in the tracks' frame)."""
+        start = time.perf_counter()
+        with _blas_limit(self.blas_threads):
+            with ThreadPoolExecutor(max_workers=max(1, int(self.n_jobs))) as pool:
+                results = list(pool.map(lambda target: self.gps_[target].predict_grid(geometry), GP_TARGETS))
+            grid = GridMap(geometry)
+            for target, (mean, var) in zip(GP_TARGETS, results):
+                grid[f'{target}_mean'] = mean
+                grid[f'{target}_var'] = var
+            direction, spread = projected_normal_direction(grid['vx_mean'], grid['vy_mean'],
+                                                           grid['vx_var'], grid['vy_var'])
+            grid['direction_mean'] = direction
+            grid['direction_var'] = spread
+            grid['track_count'] = track_counts(self.moving_tracks_, geometry)
+            grid['observed'] = self._observed(grid)
+        self.predict_seconds_ = time.perf_counter() - start
+        return GridMap(geometry, {name: grid[name] for name in ACTIVITY_LAYERS})
+
+    def _observed(self, layers: Mapping[str, np.ndarray]) -> np.ndarray:
+        """1 where every GP's posterior variance is below ``observed_var_ratio`` x its prior."""
+        observed = np.ones(np.shape(layers['speed_var']), dtype=bool)
+        for target in GP_TARGETS:
+            prior = self.gps_[target].hyperparameters_.signal_std ** 2
+            observed &= np.asarray(layers[f'{target}_var']) < self.observed_var_ratio * prior
+        return observed.astype(np.float32)
+
+    def predict_points(self, xy: np.ndarray) -> dict[str, np.ndarray]:
+        """GP means and latent variances (``<target>_mean``, ``<target>_var``), the direction
+        (``direction_mean``, ``direction_var``) and ``observed`` at positions ``xy`` (n, 2) in ``map``."""
+        out: dict[str, np.ndarray] = {}
+        with _blas_limit(self.blas_threads):
+            for target in GP_TARGETS:
+                mean, var = self.gps_[target].predict(xy)
+                out[f'{target}_mean'] = mean
+                out[f'{target}_var'] = var
+        out['direction_mean'], out['direction_var'] = projected_normal_direction(
+            out['vx_mean'], out['vy_mean'], out['vx_var'], out['vy_var'])
+        out['observed'] = self._observed(out)
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """Counts, cluster sizes, tuples, hyperparameters and learning time (docs/interfaces.md)."""
+        classes = np.asarray(self.track_classes_)
+        return {
+            'tracks_total': int(len(classes)),
+            'moving': int(np.sum(classes == TrackClass.MOVING)),
+            'static': int(np.sum(classes == TrackClass.STATIC)),
+            'noisy': int(np.sum(classes == TrackClass.NOISY)),
+            'cluster_a': int(np.sum(self.clusters_ == CLUSTER_A)),
+            'cluster_b': int(np.sum(self.clusters_ == CLUSTER_B)),
+            'tuples': int(self.n_tuples_),
+            'hyperparameters': {t: self.gps_[t].hyperparameters_.as_dict() for t in GP_TARGETS},
+            'learn_seconds': float(self.fit_seconds_ + getattr(self, 'predict_seconds_', 0.0)),
+        }
