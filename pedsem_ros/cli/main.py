@@ -1,23 +1,152 @@
-"""The ``pedsem`` command: entry point for the package's command-line tools."""
+"""The ``pedsem`` command: replay bags into a semantic map, run live, simulate, inspect bags.
+
+    pedsem replay BAG [BAG ...] --out DIR     the whole node graph on recorded data (sim time)
+    pedsem live --params config/golf_cart.yaml every node in one process, on the vehicle
+    pedsem simulate sensors|tracks ...        make simulator datasets (see docs/simulator.md)
+    pedsem bag info BAG                       topics, types, counts and span of a bag
+    pedsem demo --out DIR                     what `make demo` runs
+
+Errors in the input (a missing road prior, a corrupt bag, a topic of the wrong type) end with
+one clear line on stderr and a non-zero exit status, never a traceback.
+"""
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+
+
+def _add_replay(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser('replay', help='replay bags through the node graph and write the semantic map',
+                              description='Replay sensor bags (the whole chain runs) or bags of completed '
+                                          'tracks (learner and mapper run) under simulated time, as fast as '
+                                          'the nodes keep up, never dropping a message.')
+    p.add_argument('bags', nargs='+', type=Path, help='rosbag2 directories/files or ROS 1 .bag files')
+    p.add_argument('--out', required=True, type=Path, help='output directory (replaced atomically)')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='bag topic -> graph topic (repeatable), e.g. /velodyne/scan:=scan')
+    p.add_argument('--remap-file', type=Path, help='YAML mapping of bag topic to graph topic')
+    p.add_argument('--mode', choices=('auto', 'sensors', 'tracks'), default='auto',
+                   help='what the bags hold (default: decided from their topics)')
+    p.add_argument('--params', type=Path, help='ROS parameter file for the nodes (e.g. config/golf_cart.yaml)')
+    p.add_argument('--road-map', type=Path, help='road prior map_server YAML (default: prior/ beside the bag)')
+    p.add_argument('--road-links', type=Path, help='road links YAML (default: prior/ beside the bag)')
+    p.add_argument('--ground-truth', type=Path, help='simulator ground_truth/ folder (default: beside the bag)')
+    p.add_argument('--no-record', action='store_true', help='do not write the output bag')
+    progress = p.add_mutually_exclusive_group()
+    progress.add_argument('--progress', dest='progress', action='store_true', default=None,
+                          help='show progress even when not on a terminal')
+    progress.add_argument('--quiet', dest='progress', action='store_false', help='never show progress')
+    p.add_argument('--executor', choices=('events', 'single'), default='events',
+                   help="rclpy executor: 'events' (EventsExecutor, fastest) or 'single'")
+    p.add_argument('--domain-id', type=int, help='DDS domain for the private graph (default: derived from the pid)')
+    p.set_defaults(func=_run_replay)
+
+
+def _run_replay(args: argparse.Namespace) -> int:
+    from ..replay.inputs import ReplayInputError, parse_remaps
+    from ..replay.session import ReplayOptions, ReplaySession, ReplayStall
+    try:
+        options = ReplayOptions(bags=args.bags, out=args.out, remap=parse_remaps(args.remap, args.remap_file),
+                                mode=args.mode, params_file=args.params, road_map=args.road_map,
+                                road_links=args.road_links, ground_truth=args.ground_truth,
+                                record=not args.no_record, progress=args.progress, executor=args.executor,
+                                domain_id=args.domain_id)
+        report = ReplaySession(options).run()
+    except (ReplayInputError, ReplayStall) as err:
+        print(f'pedsem replay: error: {err}', file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print('pedsem replay: interrupted; no output was written', file=sys.stderr)
+        return 130
+    print(f"pedsem replay: wrote {args.out} ({report['counts']['tracks_total']} tracks, "
+          f"{report['timings']['total_s']:.1f} s)")
+    return EXIT_OK
+
+
+def _add_live(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser('live', help='run every node in one process (on the vehicle)')
+    p.add_argument('--params', type=Path, help='ROS parameter file with a section per node')
+    p.add_argument('--nodes', nargs='+', help='run only these nodes (default: all six)')
+    p.add_argument('--threads', type=int, default=None, help='executor threads (default: CPU count)')
+    p.add_argument('ros_args', nargs=argparse.REMAINDER, help='further arguments after --ros-args')
+    p.set_defaults(func=_run_live)
+
+
+def _run_live(args: argparse.Namespace) -> int:
+    from ..live import LiveError, run_live
+    try:
+        return run_live(params_file=args.params, node_names=args.nodes, threads=args.threads,
+                        ros_args=args.ros_args)
+    except LiveError as err:
+        print(f'pedsem live: error: {err}', file=sys.stderr)
+        return EXIT_ERROR
+
+
+def _add_bag(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser('bag', help='inspect bags')
+    sub = p.add_subparsers(dest='bag_command', metavar='COMMAND', required=True)
+    info = sub.add_parser('info', help='topics, types, counts and time span')
+    info.add_argument('bags', nargs='+', type=Path)
+    info.set_defaults(func=_run_bag_info)
+
+
+def _run_bag_info(args: argparse.Namespace) -> int:
+    from ..bag import BagError, BagReader
+    try:
+        with BagReader(args.bags) as bag:
+            span = (bag.end_ns - bag.start_ns) * 1e-9
+            print(f'{", ".join(map(str, args.bags))}: {bag.message_count()} messages over {span:.1f} s')
+            for topic, (msgtype, count) in sorted(bag.topics().items()):
+                print(f'  {topic:45s} {msgtype:45s} {count:8d}')
+    except BagError as err:
+        print(f'pedsem bag info: error: {err}', file=sys.stderr)
+        return EXIT_ERROR
+    return EXIT_OK
+
+
+def _add_demo(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser('demo', help='replay the bundled demo data (what `make demo` runs)')
+    p.add_argument('--out', type=Path, default=Path('demo_output'))
+    p.add_argument('--bags', type=Path, default=None, help='folder with the bundled datasets (default: bags/)')
+    p.set_defaults(func=_run_demo)
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from ..demo import DemoError, run_demo
+    try:
+        return run_demo(args.out, args.bags)
+    except DemoError as err:
+        print(f'pedsem demo: error: {err}', file=sys.stderr)
+        return EXIT_ERROR
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='pedsem', description=__doc__)
-    parser.add_subparsers(dest='command', metavar='COMMAND')
+    parser = argparse.ArgumentParser(prog='pedsem', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
+    _add_replay(subparsers)
+    _add_live(subparsers)
+    _add_bag(subparsers)
+    _add_demo(subparsers)
+    try:
+        from ..sim.cli import add_subcommands
+    except ImportError:
+        pass
+    else:
+        add_subcommands(subparsers)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command is None:
+    if getattr(args, 'func', None) is None:
         parser.print_help()
-        return 2
-    return 0
+        return EXIT_USAGE
+    return args.func(args)
 
 
 if __name__ == '__main__':

@@ -155,3 +155,36 @@ def evaluate_semantic_layers(layers: Mapping[str, np.ndarray], truth: Mapping[st
                                                         max_distance).as_dict()
         out[area] = figures
     return out
+
+
+def evaluate_against_dataset(result, prior, dataset_root, fragment_cells: int = 0) -> dict:
+    """Score a :class:`~pedsem_ros.semantics.semantic_map.SemanticResult` against a simulator dataset.
+
+    The ground truth (``ground_truth/layers.npz``, ``entrance_exit_points.yaml`` and the world's
+    evaluation areas) is defined in the road region (road surface + the world's region margin),
+    so per-cell figures are limited to it. Returns ``{'unfiltered': ..., 'fragments_removed': ...}``
+    (the second only when ``fragment_cells`` > 0), each as :func:`evaluate_semantic_layers` gives.
+    """
+    from pedsem_ros.semantics.mrf import remove_small_fragments
+    from pedsem_ros.semantics.semantic_map import BINARY_LAYERS
+    from pedsem_ros.sim.dataset import dataset_paths, load_ground_truth
+    from pedsem_ros.sim.world import World
+
+    truth_grid, ee_points = load_ground_truth(dataset_root)
+    truth = {name: truth_grid[name] > 0.5 for name in BINARY_LAYERS if name in truth_grid}
+    ee_truth = np.array([[p['x'], p['y']] for p in ee_points]).reshape(-1, 2)
+    world = World.from_yaml_text((dataset_paths(dataset_root).ground_truth / 'world.yaml').read_text())
+    areas = {name: tuple(box) for name, box in world.areas.items()}
+    geometry = prior.geometry
+    region = (world.signed_distance(geometry.cell_centres_flat()) <= world.region_margin).reshape(geometry.shape)
+    positions = np.array([o.position for o in result.ee_objects]).reshape(-1, 2)
+    layers = {name: result.grid[name] for name in BINARY_LAYERS}
+    out = {'unfiltered': evaluate_semantic_layers(layers, truth, positions, ee_truth, geometry, areas, domain=region)}
+    if fragment_cells > 0:
+        filtered = dict(layers)
+        filtered['crossing'] = remove_small_fragments(result.crossing_unfiltered, fragment_cells)
+        filtered['sidewalk'] = remove_small_fragments(result.sidewalk_unfiltered, fragment_cells)
+        out['fragments_removed'] = evaluate_semantic_layers(filtered, truth, positions, ee_truth, geometry, areas,
+                                                            domain=region)
+        out['fragment_cells'] = int(fragment_cells)
+    return out

@@ -29,11 +29,12 @@ class BagPlayerNode(PedsemNode):
         super().__init__(self.NODE_NAME, **kwargs)
         self._clock = self.create_publisher(Clock, '/clock', _CLOCK_QOS)
         self._topic_publishers: dict[str, Any] = {}
-        self._latched = latched_topics
-        self._tracks = track_topics
+        self._latched = frozenset(self.resolve_topic_name(t) for t in latched_topics)
+        self._tracks = frozenset(self.resolve_topic_name(t) for t in track_topics)
         self.clock_ns: int | None = None
 
     def publisher_for(self, topic: str, msg_class: type) -> Any:
+        topic = self.resolve_topic_name(topic)  # 'pedestrians/completed_tracks' -> '/pedestrians/...'
         publisher = self._topic_publishers.get(topic)
         if publisher is None:
             qos = MAP_QOS if topic in self._latched else TRACKS_QOS if topic in self._tracks else _PLAY_QOS

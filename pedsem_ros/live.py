@@ -1,0 +1,78 @@
+"""``pedsem live``: every node in one process on a multi-threaded executor (the vehicle set-up).
+
+Each node reads its section of the parameter file (``config/golf_cart.yaml`` documents the
+golf-cart stack: topic names, frames, extrinsics). On a clean Ctrl-C every node's
+``on_shutdown`` runs before the nodes are destroyed: the aggregator completes and stores its open
+tracks, and the semantic mapper saves its latest maps.
+"""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+from .nodes.base import PedsemNode
+
+__all__ = ['LiveError', 'NODES', 'run_live', 'node_class']
+
+
+class LiveError(RuntimeError):
+    """``pedsem live`` cannot start (unknown node, missing parameter file, bad parameters)."""
+
+
+#: node name -> "module:Class", in pipeline order.
+NODES: dict[str, str] = {
+    'detector': 'pedsem_ros.nodes.detector:DetectorNode',
+    'tracker': 'pedsem_ros.nodes.tracker:TrackerNode',
+    'global_frame': 'pedsem_ros.nodes.global_frame:GlobalFrameNode',
+    'aggregator': 'pedsem_ros.nodes.aggregator:AggregatorNode',
+    'activity_learner': 'pedsem_ros.nodes.activity_learner:ActivityLearnerNode',
+    'semantic_mapper': 'pedsem_ros.nodes.semantic_mapper:SemanticMapperNode',
+}
+
+
+def node_class(name: str) -> type[PedsemNode]:
+    if name not in NODES:
+        raise LiveError(f'unknown node {name!r}; nodes are {list(NODES)}')
+    module_name, class_name = NODES[name].split(':')
+    return getattr(importlib.import_module(module_name), class_name)
+
+
+def run_live(params_file: Path | None = None, node_names: Sequence[str] | None = None, threads: int | None = None,
+             ros_args: Sequence[str] = ()) -> int:
+    """Start the chosen nodes (all by default) and spin until Ctrl-C or shutdown."""
+    classes = [node_class(n) for n in (node_names or list(NODES))]
+    args = ['pedsem']
+    if params_file is not None:
+        if not Path(params_file).exists():
+            raise LiveError(f'parameter file {params_file} does not exist')
+        args += ['--ros-args', '--params-file', str(params_file)]
+    extra = [a for a in ros_args if a != '--']
+    if extra:
+        args += (['--ros-args'] if extra[0] != '--ros-args' else []) + extra
+    rclpy.init(args=args)
+    nodes: list[PedsemNode] = []
+    try:
+        try:
+            for cls in classes:
+                nodes.append(cls())
+        except (ValueError, RuntimeError) as err:
+            raise LiveError(f'cannot start {cls.NODE_NAME}: {err}') from err
+        executor = MultiThreadedExecutor(num_threads=threads)
+        for node in nodes:
+            executor.add_node(node)
+        names = ', '.join(n.get_name() for n in nodes)
+        nodes[0].get_logger().info(f'pedsem live: running {names}')
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.on_shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,368 @@
+"""One replay: bags in, a semantic map out, through the real node graph under simulated time.
+
+The session builds the same node classes that run live, in one process and one context,
+with ``use_sim_time`` set. It drives a ``/clock`` from the bags' receive times and publishes
+every input message reliably, pacing by quiescence (:mod:`pedsem_ros.replay.engine`). Several
+bags are played one after another, as separate drives: between two drives the perception
+nodes are flushed and reset, and the learner keeps everything. At the end the aggregator
+completes the tracks still open, the learner learns once on every track, the mapper maps,
+and the outputs are written to a temporary directory, which is moved into place only when
+complete.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from .. import topics
+from ..bag import BagError, BagReader
+from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
+from ..nodes.base import PedsemNode
+from .engine import Quiescence, ReplayStall
+from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
+from .player import BagPlayerNode
+from .recorder import RecorderNode
+
+__all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall']
+
+
+@dataclasses.dataclass
+class ReplayOptions:
+    """Everything ``pedsem replay`` can be told (see ``pedsem replay --help``)."""
+
+    bags: list[Path]
+    out: Path
+    remap: dict[str, str] = dataclasses.field(default_factory=dict)
+    mode: str = 'auto'
+    params_file: Path | None = None
+    road_map: Path | None = None
+    road_links: Path | None = None
+    ground_truth: Path | None = None
+    record: bool = True
+    progress: bool | None = None
+    executor: str = 'events'
+    domain_id: int | None = None
+    clock_period: float = 0.01
+    stall_timeout: float = 120.0
+
+
+class _Progress:
+    """One status line on a terminal (messages, simulated time, rate, ETA); silent otherwise."""
+
+    def __init__(self, total_messages: int, total_sim_s: float, enabled: bool, stream=sys.stderr) -> None:
+        self.total = max(1, total_messages)
+        self.total_sim = total_sim_s
+        self.enabled = enabled
+        self.stream = stream
+        self.started = time.monotonic()
+        self.last = 0.0
+
+    def update(self, done: int, sim_s: float, force: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if not force and now - self.last < 0.5:
+            return
+        self.last = now
+        elapsed = max(now - self.started, 1e-6)
+        rate = sim_s / elapsed
+        remaining = (self.total - done) / max(done, 1) * elapsed
+        self.stream.write(f'\r[{100 * done / self.total:5.1f}%] {done}/{self.total} msgs  '
+                          f'sim {sim_s:7.1f}/{self.total_sim:.1f} s  {rate:6.1f}x real time  '
+                          f'ETA {int(remaining) // 60}:{int(remaining) % 60:02d}   ')
+        self.stream.flush()
+
+    def finish(self, note: str) -> None:
+        if self.enabled:
+            self.stream.write('\n' + note + '\n')
+            self.stream.flush()
+
+
+def _call_hook(node: Any, name: str, *args: Any) -> Any:
+    hook = getattr(node, name, None)
+    if hook is None:
+        raise ReplayStall(f'node {node.get_name()} has no {name}() hook, which replay needs')
+    return hook(*args)
+
+
+class ReplaySession:
+    """Run one replay (:meth:`run`) and return its report dictionary."""
+
+    def __init__(self, options: ReplayOptions, log: Callable[[str], None] | None = None) -> None:
+        self.options = options
+        self.log = log or (lambda text: print(text, file=sys.stderr))
+        self.plans: list[BagPlan] = []
+        self.ground_truth_messages: dict[str, list[tuple[int, Any]]] = {}
+        self.timings: dict[str, float] = {}
+        self._track_ids: dict[tuple[int, int], int] = {}
+
+    # ---- set-up -------------------------------------------------------------------------------
+    def _resolve_files(self) -> dict[str, Path | None]:
+        o = self.options
+        found = find_dataset_files(self.plans[0].path)
+        road_map = o.road_map or found.get('road_map')
+        road_links = o.road_links or found.get('road_links')
+        if road_map is None or not Path(road_map).exists():
+            raise ReplayInputError('no road prior: give --road-map road_map.yaml (a map_server map whose free '
+                                   'cells are road surface), or put prior/road_map.yaml beside the bag')
+        if road_links is None or not Path(road_links).exists():
+            raise ReplayInputError('no road links: give --road-links road_links.yaml, or put '
+                                   'prior/road_links.yaml beside the bag')
+        ground_truth = o.ground_truth or found.get('ground_truth')
+        return {'road_map': Path(road_map), 'road_links': Path(road_links),
+                'ground_truth': Path(ground_truth) if ground_truth else None}
+
+    @staticmethod
+    def _roles(mode: str) -> list[str]:
+        """The nodes a mode runs, by role (the keys of :data:`pedsem_ros.live.NODES`), in pipeline order."""
+        from ..live import NODES
+        roles = list(NODES)
+        return roles[-2:] if mode == 'tracks' else roles
+
+    def _overrides(self, role: str, cls: type[PedsemNode], work: Path, files: dict[str, Path | None]) -> list[Parameter]:
+        """Parameters replay sets, by role: sim time, the work directory's store, the road prior,
+        and one learning pass at the end instead of periodic relearning."""
+        per_role: dict[str, dict[str, Any]] = {
+            'aggregator': {'store_path': str(work / 'tracks.sqlite3'),
+                           'republish_on_start': False,          # a fresh store: nothing to republish
+                           'republish_on_new_subscriber': False},
+            'activity_learner': {'road_map_yaml': str(files['road_map']),
+                                 'relearn_period': 0.0,          # never on a timer ...
+                                 'min_new_tracks': 10_000_000},  # ... nor on a count: once, at the end
+            'semantic_mapper': {'road_map_yaml': str(files['road_map']),
+                                'road_links_yaml': str(files['road_links'])},
+        }
+        declared = {p.name for p in cls.PARAMETERS}
+        values: dict[str, Any] = {'use_sim_time': True}
+        for name, value in per_role.get(role, {}).items():
+            if name not in declared:
+                raise ReplayStall(f'{cls.__name__} has no parameter {name!r}, which replay sets')
+            values[name] = value
+        return [Parameter(k, value=v) for k, v in values.items()]
+
+    # ---- the run -----------------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        o = self.options
+        started = time.monotonic()
+        self.plans = plan_bags(o.bags, o.remap, o.mode)
+        mode = self.plans[0].mode
+        files = self._resolve_files()
+        out = Path(o.out)
+        work = out.with_name(out.name + '.partial')
+        if work.exists():
+            shutil.rmtree(work)
+        work.mkdir(parents=True)
+        context = Context()
+        domain = o.domain_id if o.domain_id is not None else 1 + (os.getpid() * 7) % 200
+        rclpy.init(context=context, domain_id=domain)
+        from ..live import node_class
+        nodes: list[PedsemNode] = []
+        self.roles: dict[str, PedsemNode] = {}
+        executor: Executor | None = None
+        everyone: list[PedsemNode] = []
+        try:
+            cli_args = ['--ros-args', '--params-file', str(o.params_file)] if o.params_file else None
+            for role in self._roles(mode):
+                cls = node_class(role)
+                node = cls(context=context, reliable_inputs=True, cli_args=cli_args,
+                           parameter_overrides=self._overrides(role, cls, work, files), start_parameter_services=False)
+                nodes.append(node)
+                self.roles[role] = node
+            graph_topics = sorted({t for plan in self.plans for t in plan.types.items()})
+            latched = frozenset()
+            player = BagPlayerNode(context=context, latched_topics=latched,
+                                   track_topics=frozenset({topics.COMPLETED_TRACKS}),
+                                   parameter_overrides=[Parameter('use_sim_time', value=True)],
+                                   start_parameter_services=False)
+            from ..bag import message_class
+            for topic, msgtype in graph_topics:
+                player.publisher_for(topic, message_class(msgtype))
+            recorder = None
+            if o.record:
+                recorded = []
+                for node in nodes:
+                    for pub in node.publishers:
+                        if pub.topic_name not in ('/rosout', '/parameter_events'):
+                            recorded.append((pub.topic_name, _msgtype(pub.msg_type), pub.msg_type))
+                recorder = RecorderNode(work / 'bag', sorted(set(recorded), key=lambda r: r[0]),
+                                        context=context, parameter_overrides=[Parameter('use_sim_time', value=True)],
+                                        start_parameter_services=False)
+            everyone = nodes + [player] + ([recorder] if recorder else [])
+            executor = self._make_executor(context)
+            for node in everyone:
+                executor.add_node(node)
+            self._wait_for_matching(executor, everyone)
+            quiescence = Quiescence(everyone, ignore_topics=_latched_topics(everyone))
+            play_started = time.monotonic()
+            sim_seconds = self._play(executor, player, quiescence, nodes, mode)
+            self.timings['play_s'] = time.monotonic() - play_started
+            finish_started = time.monotonic()
+            result = self._finish(executor, quiescence, nodes, mode, work)
+            self.timings['learn_and_map_s'] = time.monotonic() - finish_started
+            if recorder is not None:
+                recorder.close()
+            self.timings['total_s'] = time.monotonic() - started
+            report = self._report(result, nodes, mode, files, work, sim_seconds)
+        finally:
+            if executor is not None:
+                executor.shutdown()
+            for node in nodes:
+                node.on_shutdown()
+            for node in everyone or nodes:
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
+        _move_into_place(work, out)
+        return report
+
+    def _make_executor(self, context: Context) -> Executor:
+        if self.options.executor == 'events':
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(context=context)
+        if self.options.executor == 'single':
+            return SingleThreadedExecutor(context=context)
+        raise ReplayInputError(f"executor must be 'events' or 'single', not {self.options.executor!r}")
+
+    def _wait_for_matching(self, executor: Executor, nodes: list[PedsemNode], timeout: float = 20.0) -> None:
+        """Wait until every publisher sees every in-graph subscription of its topic (discovery)."""
+        wanted: dict[str, int] = {}
+        for node in nodes:
+            for topic in node.subscribed_topics:
+                wanted[topic] = wanted.get(topic, 0) + 1
+        publishers = [p for n in nodes for p in n.publishers if p.topic_name in wanted]
+        deadline = time.monotonic() + timeout
+        while True:
+            unmatched = [p.topic_name for p in publishers if p.get_subscription_count() < wanted[p.topic_name]]
+            if not unmatched:
+                return
+            if time.monotonic() > deadline:
+                raise ReplayStall(f'publishers and subscriptions did not match within {timeout:.0f} s '
+                                  f'(check QoS compatibility): {sorted(set(unmatched))}')
+            executor.spin_once(timeout_sec=0.01)
+
+    def _play(self, executor: Executor, player: BagPlayerNode, quiescence: Quiescence,
+              nodes: list[PedsemNode], mode: str) -> float:
+        o = self.options
+        total = sum(p.message_count for p in self.plans)
+        progress = _Progress(total, sum(p.duration_s for p in self.plans),
+                             sys.stderr.isatty() if o.progress is None else o.progress)
+        period_ns = max(1, int(o.clock_period * 1e9))
+        done = 0
+        sim_seconds = 0.0
+        for index, plan in enumerate(self.plans):
+            if index > 0 and mode == 'sensors':
+                self._between_drives(executor, quiescence, nodes)
+            next_tick = None
+            wanted = set(plan.play) | set(plan.ground_truth)
+            try:
+                with BagReader(plan.path) as reader:
+                    for message in reader.messages(topics=wanted):
+                        if message.topic in plan.ground_truth:
+                            self.ground_truth_messages.setdefault(plan.ground_truth[message.topic], []).append(
+                                (message.t_ns, message.msg))
+                            continue
+                        if next_tick is None or message.t_ns >= next_tick:
+                            player.publish_clock(message.t_ns)
+                            next_tick = message.t_ns + period_ns
+                            quiescence.wait(executor, timeout=o.stall_timeout)
+                        target = plan.play[message.topic]
+                        msg = message.msg
+                        if target == topics.COMPLETED_TRACKS:
+                            msg = self._renumber_tracks(index, msg)
+                        player.publish(target, msg)
+                        quiescence.wait(executor, timeout=o.stall_timeout)
+                        done += 1
+                        progress.update(done, sim_seconds + (message.t_ns - plan.start_ns) * 1e-9)
+            except BagError as err:
+                raise ReplayInputError(f'{plan.path}: {err}') from err
+            sim_seconds += plan.duration_s
+        progress.update(done, sim_seconds, force=True)
+        progress.finish(f'replayed {done} messages, {sim_seconds:.1f} s of data')
+        return sim_seconds
+
+    def _renumber_tracks(self, bag_index: int, msg: Any) -> Any:
+        """Give every (bag, track id) a new id, so tracks of different bags never collide."""
+        rows = decode_completed_tracks(msg)
+        if rows.size == 0:
+            return msg
+        new_ids = np.empty(len(rows), dtype=np.uint32)
+        for i, old in enumerate(rows['track_id']):
+            key = (bag_index, int(old))
+            if key not in self._track_ids:
+                self._track_ids[key] = len(self._track_ids) + 1
+            new_ids[i] = self._track_ids[key]
+        rows['track_id'] = new_ids
+        return encode_completed_tracks(rows, frame_id=msg.header.frame_id or 'map', stamp=msg.header.stamp)
+
+    def _between_drives(self, executor: Executor, quiescence: Quiescence, nodes: list[PedsemNode]) -> None:
+        _call_hook(self.roles['aggregator'], 'flush')
+        quiescence.wait(executor, timeout=self.options.stall_timeout)
+        for role in ('detector', 'tracker', 'global_frame', 'aggregator'):
+            _call_hook(self.roles[role], 'reset')
+
+    def _finish(self, executor: Executor, quiescence: Quiescence, nodes: list[PedsemNode], mode: str,
+                work: Path) -> dict[str, Any]:
+        if mode == 'sensors':
+            _call_hook(self.roles['aggregator'], 'flush')
+            quiescence.wait(executor, timeout=self.options.stall_timeout)
+        learner, mapper = self.roles['activity_learner'], self.roles['semantic_mapper']
+        before = getattr(mapper, 'result_count', 0)
+        layers = _call_hook(learner, 'learn_now')
+        if layers is None:
+            raise ReplayInputError('no moving pedestrian tracks were found in the bags: nothing to map')
+        deadline = time.monotonic() + self.options.stall_timeout
+        while getattr(mapper, 'result_count', 0) <= before:
+            if time.monotonic() > deadline:
+                raise ReplayStall('the semantic mapper produced no map from the final activity layers')
+            executor.spin_once(timeout_sec=0.01)
+        quiescence.wait(executor, timeout=self.options.stall_timeout)
+        files = _call_hook(mapper, 'save_outputs', work)
+        layers.save_npz(work / 'activity.npz')
+        return {'layers': layers, 'files': files, 'learner': learner, 'mapper': mapper}
+
+    def _report(self, result: dict[str, Any], nodes: list[PedsemNode], mode: str, files: dict[str, Path | None],
+                work: Path, sim_seconds: float) -> dict[str, Any]:
+        from .report import build_report, write_report
+        report = build_report(self, result, nodes, mode, files, work, sim_seconds)
+        write_report(report, work)
+        return report
+
+
+def _msgtype(cls: type) -> str:
+    module = cls.__module__.split('.')
+    return f'{module[0]}/msg/{cls.__name__}'
+
+
+def _latched_topics(nodes: Iterable[PedsemNode]) -> set[str]:
+    """Topics with a depth-1 transient-local publisher: latest-wins maps, excluded from pacing."""
+    from rclpy.qos import DurabilityPolicy
+    out = set()
+    for node in nodes:
+        for pub in node.publishers:
+            qos = pub.qos_profile
+            if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL and qos.depth == 1:
+                out.add(pub.topic_name)
+    return out
+
+
+def _move_into_place(work: Path, out: Path) -> None:
+    """Replace ``out`` by the finished ``work`` directory, never leaving a half-written ``out``."""
+    if out.exists():
+        old = out.with_name(out.name + '.old')
+        if old.exists():
+            shutil.rmtree(old)
+        os.replace(out, old)
+        os.replace(work, out)
+        shutil.rmtree(old)
+    else:
+        os.replace(work, out)
