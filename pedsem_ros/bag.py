@@ -19,7 +19,7 @@ from typing import Any, Iterable, Iterator, Sequence
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from rosidl_parser import definition as idl
-from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
@@ -230,7 +230,7 @@ class BagReader:
         try:
             self._reader = AnyReader(self.paths, default_typestore=_ROS2_TYPESTORE)
             self._reader.open()
-        except (AnyReaderError, OSError, ValueError, KeyError) as err:
+        except Exception as err:  # noqa: BLE001 - rosbags raises many kinds on a damaged file (even MemoryError)
             self._reader = None
             names = ', '.join(str(p) for p in self.paths)
             raise BagError(f'cannot open bag {names}: {err}') from err
@@ -296,7 +296,7 @@ class BagReader:
                 conn, t_ns, data = next(iterator)
             except StopIteration:
                 return
-            except (AnyReaderError, OSError, ValueError, KeyError, EOFError, AssertionError) as err:
+            except Exception as err:  # noqa: BLE001 - as in open(): any failure of a damaged file
                 raise BagError(f'bag is truncated or corrupt after {index} messages: {err}') from err
             index += 1
             if raw:
@@ -314,5 +314,5 @@ class BagReader:
             if cls is None:
                 return obj
             return rosbags_to_rclpy(obj, cls)
-        except (ValueError, KeyError, AttributeError, TypeError, IndexError) as err:
+        except Exception as err:  # noqa: BLE001 - a corrupt payload can fail anywhere in the decoder
             raise BagError(f'cannot decode a {conn.msgtype} message on {conn.topic!r}: {err}') from err

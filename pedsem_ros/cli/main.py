@@ -12,6 +12,7 @@ one clear line on stderr and a non-zero exit status, never a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -35,6 +36,10 @@ def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--road-links', type=Path, help='road links YAML (default: prior/ beside the bag)')
     p.add_argument('--ground-truth', type=Path, help='simulator ground_truth/ folder (default: beside the bag)')
     p.add_argument('--no-record', action='store_true', help='do not write the output bag')
+    p.add_argument('--markers', action='store_true',
+                   help='let the detector and tracker publish (and record) RViz markers (slower)')
+    p.add_argument('--clock-period', type=float, default=0.025, metavar='S',
+                   help='simulated seconds between /clock messages (default 0.025, as ros2 bag play)')
     progress = p.add_mutually_exclusive_group()
     progress.add_argument('--progress', dest='progress', action='store_true', default=None,
                           help='show progress even when not on a terminal')
@@ -53,7 +58,8 @@ def _run_replay(args: argparse.Namespace) -> int:
                                 mode=args.mode, params_file=args.params, road_map=args.road_map,
                                 road_links=args.road_links, ground_truth=args.ground_truth,
                                 record=not args.no_record, progress=args.progress, executor=args.executor,
-                                domain_id=args.domain_id)
+                                domain_id=args.domain_id, markers=args.markers,
+                                clock_period=args.clock_period)
         report = ReplaySession(options).run()
     except (ReplayInputError, ReplayStall) as err:
         print(f'pedsem replay: error: {err}', file=sys.stderr)
@@ -140,7 +146,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _default_ament_prefix() -> None:
+    """Let ``pedsem`` run from its venv without set-up: the venv prefix holds the ament index."""
+    if not os.environ.get('AMENT_PREFIX_PATH'):
+        index = Path(sys.prefix) / 'share' / 'ament_index' / 'resource_index' / 'packages'
+        if (index / 'pedsem_ros').exists():
+            os.environ['AMENT_PREFIX_PATH'] = sys.prefix
+
+
 def main(argv: list[str] | None = None) -> int:
+    _default_ament_prefix()
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, 'func', None) is None:

@@ -8,6 +8,8 @@ back with shape ``(height, width)``, unorganised ones with shape ``(width,)``.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
@@ -31,6 +33,14 @@ _CODE_TO_DATATYPE = {v: k for k, v in _DATATYPE_TO_CODE.items()}
 
 def fields_to_dtype(fields: list, point_step: int, is_bigendian: bool) -> np.dtype:
     """Build the structured dtype (with offsets and itemsize ``point_step``) of a cloud's fields."""
+    key = tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in fields)
+    return _fields_to_dtype(key, int(point_step), bool(is_bigendian))
+
+
+@functools.lru_cache(maxsize=256)
+def _fields_to_dtype(fields: tuple[tuple[str, int, int, int], ...], point_step: int, is_bigendian: bool) -> np.dtype:
+    """Cached body of :func:`fields_to_dtype` (a stream's clouds all share one layout)."""
+    fields = [PointField(name=n, offset=o, datatype=d, count=c) for n, o, d, c in fields]
     order = '>' if is_bigendian else '<'
     names, formats, offsets = [], [], []
     spans = []
@@ -59,7 +69,17 @@ def fields_to_dtype(fields: list, point_step: int, is_bigendian: bool) -> np.dty
 
 
 def dtype_to_fields(dtype: np.dtype) -> tuple[list, int, bool]:
-    """Structured dtype -> (``PointField`` list, point_step, is_bigendian)."""
+    """Structured dtype -> (``PointField`` list, point_step, is_bigendian).
+
+    The ``PointField`` objects are cached per dtype and shared between calls: treat them as
+    read-only (build a new list to change a cloud's layout).
+    """
+    fields, point_step, big = _dtype_to_fields(np.dtype(dtype))
+    return list(fields), point_step, big
+
+
+@functools.lru_cache(maxsize=256)
+def _dtype_to_fields(dtype: np.dtype) -> tuple[tuple, int, bool]:
     if dtype.names is None:
         raise PointCloudError('a structured dtype is required')
     fields = []
@@ -76,7 +96,7 @@ def dtype_to_fields(dtype: np.dtype) -> tuple[list, int, bool]:
         fields.append(PointField(name=name, offset=int(offset), datatype=_CODE_TO_DATATYPE[code], count=count))
     if len(orders) > 1:
         raise PointCloudError('all fields must share one byte order')
-    return fields, int(dtype.itemsize), orders == {'>'}
+    return tuple(fields), int(dtype.itemsize), orders == {'>'}
 
 
 def pointcloud2_to_array(msg: PointCloud2, native: bool = False) -> np.ndarray:

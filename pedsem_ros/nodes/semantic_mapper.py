@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
@@ -220,12 +220,23 @@ class SemanticMapperNode(PedsemNode):
         """How many results have been computed and published so far."""
         return self.recomputations
 
-    def save_outputs(self, directory: str | Path) -> dict[str, Path]:
-        """Write the latest result into ``directory`` (layers, objects, picture); {} if none yet."""
+    def save_outputs(self, directory: str | Path, tracks: Iterable[np.ndarray] = ()) -> dict[str, Path]:
+        """Write the latest result into ``directory`` (layers, objects, picture); {} if none yet.
+
+        ``tracks`` are ``(n, 2)`` positions in ``map`` (m), drawn thinly over the picture.
+        """
         if self.result is None or self.road is None:
             return {}
-        return save_semantic_result(Path(directory), self.result, self.road,
+        return save_semantic_result(Path(directory), self.result, self.road, tracks=tracks,
                                     pixels_per_cell=self.params.picture_pixels_per_cell)
+
+    def on_shutdown(self) -> None:
+        """Save the latest maps (if ``save_directory`` is set): a clean Ctrl-C keeps them."""
+        if self.params.save_directory and self.result is not None:
+            try:
+                self.save_outputs(self.params.save_directory)
+            except OSError as err:
+                self.get_logger().error(f'cannot save the semantic layers at shutdown: {err}')
 
     # ------------------------------------------------------------------ work
     def _recompute(self) -> None:

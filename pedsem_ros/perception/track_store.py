@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import os
 import sqlite3
+import threading
 import time
 from pathlib import Path
 from typing import Iterator, Optional, Sequence, Union
@@ -82,7 +83,11 @@ class TrackStore:
             raise StoreError(f'synchronous must be one of {SYNCHRONOUS_MODES}, got {synchronous!r}')
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._db = sqlite3.connect(str(self.path), timeout=busy_timeout, isolation_level=None)
+            # One connection, usable from any thread (a multi-threaded executor runs a node's
+            # callbacks on several threads, one at a time); self._lock serialises its use.
+            self._lock = threading.RLock()
+            self._db = sqlite3.connect(str(self.path), timeout=busy_timeout, isolation_level=None,
+                                       check_same_thread=False)
             mode = self._db.execute('PRAGMA journal_mode=WAL').fetchone()[0]
             if str(mode).lower() != 'wal':
                 raise StoreError(f'{self.path}: SQLite refused WAL mode (got {mode!r}); '
@@ -135,6 +140,10 @@ class TrackStore:
                 and np.all(np.isfinite(rows['y']))):
             raise ValueError('track has non-finite stamps or positions')
         digest = hashlib.sha256(rows.tobytes()).digest()
+        with self._lock:
+            return self._insert(rows, digest, source_id)
+
+    def _insert(self, rows: np.ndarray, digest: bytes, source_id: Optional[int]) -> tuple[int, bool]:
         db = self._db
         db.execute('BEGIN IMMEDIATE')
         try:
@@ -158,11 +167,13 @@ class TrackStore:
 
     # ------------------------------------------------------------------ reading
     def __len__(self) -> int:
-        return int(self._db.execute('SELECT COUNT(*) FROM tracks').fetchone()[0])
+        with self._lock:
+            return int(self._db.execute('SELECT COUNT(*) FROM tracks').fetchone()[0])
 
     def ids(self) -> list[int]:
         """Durable ids in ascending order."""
-        return [int(r[0]) for r in self._db.execute('SELECT track_id FROM tracks ORDER BY track_id')]
+        with self._lock:
+            return [int(r[0]) for r in self._db.execute('SELECT track_id FROM tracks ORDER BY track_id')]
 
     @staticmethod
     def _decode(track_id: int, blob: bytes, n_points: int) -> Track:
@@ -175,8 +186,9 @@ class TrackStore:
 
     def get(self, track_id: int) -> Track:
         """The stored track with this durable id (``KeyError`` if absent)."""
-        row = self._db.execute('SELECT track_id, data, n_points FROM tracks WHERE track_id = ?',
-                               (int(track_id),)).fetchone()
+        with self._lock:
+            row = self._db.execute('SELECT track_id, data, n_points FROM tracks WHERE track_id = ?',
+                                   (int(track_id),)).fetchone()
         if row is None:
             raise KeyError(track_id)
         return self._decode(*row)
@@ -191,9 +203,10 @@ class TrackStore:
             raise ValueError('batch_size must be >= 1')
         last = int(after_id)
         while True:
-            rows = self._db.execute(
-                'SELECT track_id, data, n_points FROM tracks WHERE track_id > ? ORDER BY track_id LIMIT ?',
-                (last, int(batch_size))).fetchall()
+            with self._lock:
+                rows = self._db.execute(
+                    'SELECT track_id, data, n_points FROM tracks WHERE track_id > ? ORDER BY track_id LIMIT ?',
+                    (last, int(batch_size))).fetchall()
             if not rows:
                 return
             yield [self._decode(*r) for r in rows]
@@ -206,18 +219,24 @@ class TrackStore:
 
     def integrity_ok(self) -> bool:
         """SQLite's own integrity check."""
-        return self._db.execute('PRAGMA integrity_check').fetchone()[0] == 'ok'
+        with self._lock:
+            return self._db.execute('PRAGMA integrity_check').fetchone()[0] == 'ok'
 
     def pragma(self, name: str) -> str:
         """Current value of a pragma (``journal_mode``, ``synchronous``) as text."""
         if name not in ('journal_mode', 'synchronous'):
             raise ValueError(name)
-        return str(self._db.execute(f'PRAGMA {name}').fetchone()[0])
+        with self._lock:
+            return str(self._db.execute(f'PRAGMA {name}').fetchone()[0])
 
     # ------------------------------------------------------------------ life cycle
     def close(self) -> None:
         """Checkpoint the WAL and close (safe to call twice)."""
-        if getattr(self, '_db', None) is not None:
+        if getattr(self, '_db', None) is None:
+            return
+        with self._lock:
+            if self._db is None:
+                return
             try:
                 self._db.execute('PRAGMA wal_checkpoint(TRUNCATE)')
             except sqlite3.OperationalError:

@@ -37,22 +37,25 @@ class Quiescence:
         self.nodes = [n for n in nodes if isinstance(n, PedsemNode)]
         self.ignore_topics = set(ignore_topics)
         self.spins = 0
+        # Subscriptions are made in the nodes' constructors: count them once, per topic.
+        self._subscribers: dict[str, int] = collections.Counter(
+            t for n in self.nodes for t in n.subscribed_topics if t not in self.ignore_topics)
 
     def missing(self) -> dict[str, tuple[int, int]]:
         """``{topic: (expected, processed)}`` for every topic that still has messages in flight."""
-        inputs: collections.Counter[str] = collections.Counter()
-        outputs: collections.Counter[str] = collections.Counter()
-        subscriptions: collections.Counter[str] = collections.Counter()
+        inputs: dict[str, int] = dict.fromkeys(self._subscribers, 0)
+        outputs: dict[str, int] = dict.fromkeys(self._subscribers, 0)
         for node in self.nodes:
             node_inputs, node_outputs = node.io_snapshot()
-            inputs.update(node_inputs)
-            outputs.update(node_outputs)
-            subscriptions.update(node.subscribed_topics)
+            for topic, count in node_inputs.items():
+                if topic in inputs:
+                    inputs[topic] += count
+            for topic, count in node_outputs.items():
+                if topic in outputs:
+                    outputs[topic] += count
         out = {}
-        for topic, count in subscriptions.items():
-            if topic in self.ignore_topics:
-                continue
-            expected = outputs[topic] * count
+        for topic, subscribers in self._subscribers.items():
+            expected = outputs[topic] * subscribers
             if inputs[topic] < expected:
                 out[topic] = (expected, inputs[topic])
         return out

@@ -112,11 +112,13 @@ def _inspect(path: Path, remap: Mapping[str, str], mode: str) -> BagPlan:
     for bag_topic, (msgtype, n) in sorted(bag_topics.items()):
         target = graph_name[bag_topic]
         if target in wanted:
+            if message_class(msgtype) is None:
+                raise ReplayInputError(f'{path}: topic {bag_topic!r} has the unknown message type {msgtype} '
+                                       f'(no such message definition is installed); the graph expects '
+                                       f'{wanted[target]} on {target!r}')
             if msgtype != wanted[target]:
                 raise ReplayInputError(f'{path}: topic {bag_topic!r} has type {msgtype}, but the graph expects '
                                        f'{wanted[target]} on {target!r}')
-            if message_class(msgtype) is None:
-                raise ReplayInputError(f'{path}: topic {bag_topic!r} has the unknown message type {msgtype}')
             if target in types:
                 raise ReplayInputError(f'{path}: two bag topics map onto {target!r}')
             play[bag_topic] = target

@@ -53,7 +53,8 @@ class ReplayOptions:
     progress: bool | None = None
     executor: str = 'events'
     domain_id: int | None = None
-    clock_period: float = 0.01
+    clock_period: float = 0.025
+    markers: bool = False
     stall_timeout: float = 120.0
 
 
@@ -143,6 +144,10 @@ class ReplaySession:
             'semantic_mapper': {'road_map_yaml': str(files['road_map']),
                                 'road_links_yaml': str(files['road_links'])},
         }
+        if role in ('detector', 'tracker') and not self.options.markers:
+            # Display markers cost about a sixth of a sensor replay; the clouds they are drawn
+            # from are recorded anyway (Foxglove shows PointCloud2 fields directly).
+            per_role[role] = {'publish_markers': False}
         declared = {p.name for p in cls.PARAMETERS}
         values: dict[str, Any] = {'use_sim_time': True}
         for name, value in per_role.get(role, {}).items():
@@ -163,6 +168,14 @@ class ReplaySession:
         if work.exists():
             shutil.rmtree(work)
         work.mkdir(parents=True)
+        try:
+            return self._run_in(work, out, files, mode, started)
+        except BaseException:
+            shutil.rmtree(work, ignore_errors=True)  # never leave a half-written output behind
+            raise
+
+    def _run_in(self, work: Path, out: Path, files: dict[str, Path | None], mode: str, started: float) -> dict[str, Any]:
+        o = self.options
         context = Context()
         domain = o.domain_id if o.domain_id is not None else 1 + (os.getpid() * 7) % 200
         rclpy.init(context=context, domain_id=domain)
@@ -175,8 +188,12 @@ class ReplaySession:
             cli_args = ['--ros-args', '--params-file', str(o.params_file)] if o.params_file else None
             for role in self._roles(mode):
                 cls = node_class(role)
-                node = cls(context=context, reliable_inputs=True, cli_args=cli_args,
-                           parameter_overrides=self._overrides(role, cls, work, files), start_parameter_services=False)
+                try:
+                    node = cls(context=context, reliable_inputs=True, cli_args=cli_args,
+                               parameter_overrides=self._overrides(role, cls, work, files),
+                               start_parameter_services=False)
+                except (ValueError, TypeError) as err:  # an invalid parameter or an unreadable model/prior
+                    raise ReplayInputError(str(err)) from err
                 nodes.append(node)
                 self.roles[role] = node
             graph_topics = sorted({t for plan in self.plans for t in plan.types.items()})
@@ -196,6 +213,7 @@ class ReplaySession:
                         if pub.topic_name not in ('/rosout', '/parameter_events'):
                             recorded.append((pub.topic_name, _msgtype(pub.msg_type), pub.msg_type))
                 recorder = RecorderNode(work / 'bag', sorted(set(recorded), key=lambda r: r[0]),
+                                        latched=_latched_topics(nodes),
                                         context=context, parameter_overrides=[Parameter('use_sim_time', value=True)],
                                         start_parameter_services=False)
             everyone = nodes + [player] + ([recorder] if recorder else [])
@@ -211,6 +229,7 @@ class ReplaySession:
             result = self._finish(executor, quiescence, nodes, mode, work)
             self.timings['learn_and_map_s'] = time.monotonic() - finish_started
             if recorder is not None:
+                self._flush_latched(executor, everyone)
                 recorder.close()
             self.timings['total_s'] = time.monotonic() - started
             report = self._report(result, nodes, mode, files, work, sim_seconds)
@@ -326,9 +345,33 @@ class ReplaySession:
                 raise ReplayStall('the semantic mapper produced no map from the final activity layers')
             executor.spin_once(timeout_sec=0.01)
         quiescence.wait(executor, timeout=self.options.stall_timeout)
-        files = _call_hook(mapper, 'save_outputs', work)
+        model = learner.model
+        moving = getattr(model, 'moving_tracks_', None) or list(learner.tracks.values())
+        if mode == 'sensors':
+            self.roles['aggregator'].on_shutdown()  # every track is stored: checkpoint and close the store
+        files = mapper.save_outputs(work, tracks=[t.xy for t in moving])
         layers.save_npz(work / 'activity.npz')
+        if mode == 'tracks':
+            # The aggregator did not run: the store of the output holds the replayed tracks.
+            self._write_store(work / 'tracks.sqlite3', list(learner.tracks.values()))
         return {'layers': layers, 'files': files, 'learner': learner, 'mapper': mapper}
+
+    def _flush_latched(self, executor: Executor, everyone: list[PedsemNode]) -> None:
+        """Wait until the recorder (and every other subscriber) has the final maps as well.
+
+        Pacing ignores latched topics; at the end each has been published a known number of
+        times (one learning pass, one mapping pass), so every count can be waited for.
+        """
+        try:
+            Quiescence(everyone).wait(executor, timeout=min(30.0, self.options.stall_timeout))
+        except ReplayStall as err:
+            self.log(f'pedsem replay: warning: the output bag may miss some final maps ({err})')
+
+    @staticmethod
+    def _write_store(path: Path, tracks: list) -> None:
+        from ..perception.track_store import TrackStore, store_tracks
+        with TrackStore(path, synchronous='NORMAL') as store:  # in .partial: made whole by the final move
+            store_tracks(store, sorted(tracks, key=lambda t: t.track_id))
 
     def _report(self, result: dict[str, Any], nodes: list[PedsemNode], mode: str, files: dict[str, Path | None],
                 work: Path, sim_seconds: float) -> dict[str, Any]:

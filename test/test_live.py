@@ -1,0 +1,90 @@
+"""``pedsem live``: the golf-cart parameter file fits the nodes, and a live graph maps tracks it is
+sent, then keeps its store and maps over a Ctrl-C."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pedsem_ros.live import NODES, node_class
+
+REPO = Path(__file__).resolve().parents[1]
+GOLF_CART = REPO / 'config' / 'golf_cart.yaml'
+
+
+def test_golf_cart_parameters_are_declared_with_the_right_types():
+    document = yaml.safe_load(GOLF_CART.read_text())
+    classes = {node_class(role).NODE_NAME: node_class(role) for role in NODES}
+    assert set(document) == set(classes), 'one section per node, named as the node'
+    for node_name, section in document.items():
+        declared = {p.name: p for p in classes[node_name].PARAMETERS}
+        for name, value in section['ros__parameters'].items():
+            assert name in declared, f'{node_name}.{name} is not a parameter of the node'
+            spec = declared[name]
+            assert type(value) is type(spec.default), f'{node_name}.{name} must be a {type(spec.default).__name__}'
+            assert spec.check(value) is None, f'{node_name}.{name} = {value!r}: {spec.check(value)}'
+
+
+@pytest.fixture
+def live_params(tmp_path) -> tuple[Path, Path]:
+    """golf_cart.yaml with its /var/lib/pedsem paths moved under tmp_path, and a campus prior."""
+    from pedsem_ros.sim.track_level import generate_track_dataset
+    dataset = tmp_path / 'dataset'
+    generate_track_dataset('campus', dataset, duration_s=900.0, seed=4)
+    text = GOLF_CART.read_text().replace('/var/lib/pedsem', str(tmp_path / 'var'))
+    text = text.replace(str(tmp_path / 'var' / 'maps' / 'campus_road_map.yaml'), str(dataset / 'prior' / 'road_map.yaml'))
+    text = text.replace(str(tmp_path / 'var' / 'maps' / 'campus_road_links.yaml'),
+                        str(dataset / 'prior' / 'road_links.yaml'))
+    params = tmp_path / 'golf_cart.yaml'
+    params.write_text(text)
+    return params, dataset
+
+
+def test_live_graph_maps_received_tracks_and_survives_ctrl_c(live_params, tmp_path, ros):
+    from sensor_msgs.msg import PointCloud2
+
+    from pedsem_ros import topics
+    from pedsem_ros.bag import BagReader
+    from pedsem_ros.nodes.qos import TRACKS_QOS
+    from pedsem_ros.perception.track_store import TrackStore
+    params, dataset = live_params
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               AMENT_PREFIX_PATH=sys.prefix)
+    log = open(tmp_path / 'live.log', 'w')
+    proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'live', '--params', str(params)],
+                            env=env, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        node = ros.node('track_source')
+        publisher = node.create_publisher(PointCloud2, topics.COMPLETED_TRACKS, TRACKS_QOS)
+        assert ros.spin_until(lambda: publisher.get_subscription_count() >= 1, timeout=60), \
+            (tmp_path / 'live.log').read_text()
+        with BagReader(dataset / 'bag') as bag:
+            for message in bag.messages():
+                publisher.publish(message.msg)
+                ros.executor.spin_once(timeout_sec=0.001)
+        saved = tmp_path / 'var' / 'semantic_map'
+        deadline = time.monotonic() + 180
+        while not (saved / 'path.yaml').exists() and time.monotonic() < deadline and proc.poll() is None:
+            ros.executor.spin_once(timeout_sec=0.1)
+        assert (saved / 'path.yaml').exists(), (tmp_path / 'live.log').read_text()[-3000:]
+        first_save = (saved / 'path.yaml').stat().st_mtime_ns
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        log.close()
+    output = (tmp_path / 'live.log').read_text()
+    assert 'Traceback' not in output
+    for name in ('path', 'entrance_exit', 'crossing', 'sidewalk'):
+        assert (saved / f'{name}.yaml').exists() and (saved / f'{name}_probability.pgm').exists()
+    assert (saved / 'semantic_map.png').exists()
+    assert (saved / 'path.yaml').stat().st_mtime_ns >= first_save  # saved again at shutdown
+    with TrackStore(tmp_path / 'var' / 'completed_tracks.sqlite') as store:
+        assert store.integrity_ok()

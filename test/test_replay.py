@@ -1,0 +1,298 @@
+"""``pedsem replay`` end to end, in process: the real node graph on simulator bags, checked
+against the simulator's ground truth, plus the reliability cases of the command line.
+
+Thresholds (stated here and in docs/replay.md):
+
+- one simulated hour of completed tracks on the campus (seed 3): path precision >= 0.9 and
+  recall >= 0.1, sidewalk precision >= 0.85, at least 5 of the 16 true entrance/exit points
+  found within 3 m; every track classified, stored and counted;
+- the bundled 150 s sensor drive through the whole chain: detection precision >= 0.7,
+  completed tracks within a median 0.3 m of the true positions, at least 100 completed tracks,
+  every stage's output in the output bag.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from pedsem_ros.bag import BagReader
+from pedsem_ros.cli.main import main as pedsem
+from pedsem_ros.perception.track_store import TrackStore
+
+REPO = Path(__file__).resolve().parents[1]
+DEMO = REPO / 'bags' / 'demo_campus'
+LAYERS = ('path', 'entrance_exit', 'crossing', 'sidewalk')
+
+
+@pytest.fixture(scope='module')
+def track_dataset(tmp_path_factory) -> Path:
+    from pedsem_ros.sim.track_level import generate_track_dataset
+    root = tmp_path_factory.mktemp('tracks') / 'campus_1h'
+    generate_track_dataset('campus', root, duration_s=3600.0, seed=3)
+    return root
+
+
+@pytest.fixture(scope='module')
+def small_dataset(tmp_path_factory) -> Path:
+    """A quarter of an hour: enough moving tracks to map, quick to replay."""
+    from pedsem_ros.sim.track_level import generate_track_dataset
+    root = tmp_path_factory.mktemp('tracks') / 'campus_15min'
+    generate_track_dataset('campus', root, duration_s=900.0, seed=4)
+    return root
+
+
+@pytest.fixture(scope='module')
+def track_replay(track_dataset, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp('replay') / 'out'
+    assert pedsem(['replay', str(track_dataset / 'bag'), '--out', str(out), '--quiet', '--domain-id', '61']) == 0
+    return out
+
+
+def _report(out: Path) -> dict:
+    return json.loads((out / 'report.json').read_text())
+
+
+def _load_layers(out: Path) -> dict[str, np.ndarray]:
+    images = {}
+    for name in LAYERS:
+        for suffix in ('', '_probability'):
+            image = cv2.imread(str(out / f'{name}{suffix}.pgm'), cv2.IMREAD_UNCHANGED)
+            assert image is not None, f'{name}{suffix}.pgm unreadable'
+            images[name + suffix] = image
+    with np.load(out / 'activity.npz') as npz:
+        for key in npz.files:
+            images['activity/' + key] = npz[key]
+    return images
+
+
+# ---------------------------------------------------------------- track-level replay
+def test_track_bag_replay_maps_the_campus_within_thresholds(track_replay):
+    report = _report(track_replay)
+    assert report['mode'] == 'tracks'
+    counts = report['counts']
+    assert counts['tracks_total'] == counts['moving'] + counts['static'] + counts['noisy']
+    assert counts['cluster_a'] + counts['cluster_b'] == counts['moving']
+    assert counts['tracks_total'] > 500
+    semantic = report['quality']['semantic']['unfiltered']['all']
+    assert semantic['path']['precision'] >= 0.9
+    assert semantic['path']['recall'] >= 0.1
+    assert semantic['sidewalk']['precision'] >= 0.85
+    assert semantic['entrance_exit_objects']['matched'] >= 5
+    assert semantic['entrance_exit_objects']['true'] == 16
+
+
+def test_track_replay_writes_every_output(track_replay):
+    files = set(_report(track_replay)['outputs'])
+    for name in LAYERS:
+        for suffix in ('', '_probability'):
+            assert f'{name}{suffix}.yaml' in files and f'{name}{suffix}.pgm' in files
+    for name in ('activity.npz', 'entrance_exit_objects.yaml', 'semantic_map.png', 'tracks.sqlite3',
+                 'bag/metadata.yaml'):
+        assert name in files, name
+    assert (track_replay / 'report.json').exists()
+    assert (track_replay / 'report.md').read_text().startswith('# pedsem replay report')
+    picture = cv2.imread(str(track_replay / 'semantic_map.png'))
+    path = cv2.imread(str(track_replay / 'path.pgm'), cv2.IMREAD_UNCHANGED)
+    assert picture is not None and picture.shape[0] >= path.shape[0] and picture.shape[1] >= path.shape[1]
+    # The store holds exactly the tracks that were counted, and is sound.
+    with TrackStore(track_replay / 'tracks.sqlite3') as store:
+        assert store.integrity_ok()
+        assert len(store) == _report(track_replay)['counts']['tracks_total']
+    # The output bag holds the latest maps, once each, as the nodes published them.
+    with BagReader(track_replay / 'bag') as bag:
+        recorded = {topic: count for topic, (_, count) in bag.topics().items()}
+        grid = next(m.msg for m in bag.messages(topics={'/semantic/path'}))
+    for name in LAYERS:
+        assert recorded[f'/semantic/{name}'] == 1
+    assert recorded['/activity/layers'] == 1
+    values = np.frombuffer(bytes(grid.data), dtype=np.int8).reshape(grid.info.height, grid.info.width)
+    expected = np.where(path[::-1] == 0, 100, np.where(path[::-1] == 254, 0, -1))  # trinary PGM, +y up
+    np.testing.assert_array_equal(values, expected)
+    assert not (track_replay.parent / (track_replay.name + '.partial')).exists()
+
+
+def test_killed_replay_leaves_no_output_and_a_rerun_gives_the_same_maps(track_dataset, track_replay, tmp_path):
+    out = tmp_path / 'out'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
+    proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'replay', str(track_dataset / 'bag'),
+                             '--out', str(out), '--quiet', '--domain-id', '62'],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    partial = tmp_path / 'out.partial'
+    deadline = time.monotonic() + 120
+    while not (partial / 'bag').exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(3.0)  # midway: nodes running, tracks being replayed or learned
+    assert proc.poll() is None, 'the replay ended before it could be killed'
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert not out.exists(), 'a killed replay must not leave an output that looks complete'
+    assert pedsem(['replay', str(track_dataset / 'bag'), '--out', str(out), '--quiet', '--domain-id', '63']) == 0
+    assert not partial.exists()
+    first, second = _load_layers(track_replay), _load_layers(out)
+    assert first.keys() == second.keys()
+    for key in first:
+        np.testing.assert_array_equal(first[key], second[key], err_msg=key)
+    assert (track_replay / 'entrance_exit_objects.yaml').read_text() == (out / 'entrance_exit_objects.yaml').read_text()
+    with TrackStore(out / 'tracks.sqlite3') as store:
+        assert store.integrity_ok()
+
+
+def test_two_bags_are_one_collection(small_dataset, tmp_path):
+    """The same bag twice: track ids are renumbered per bag, so every track counts twice."""
+    out = tmp_path / 'twice'
+    bag = str(small_dataset / 'bag')
+    assert pedsem(['replay', bag, bag, '--out', str(out), '--quiet', '--no-record', '--domain-id', '64']) == 0
+    single = _report_counts_from_bag(small_dataset)
+    assert _report(out)['counts']['tracks_total'] == 2 * single
+
+
+def _report_counts_from_bag(dataset: Path) -> int:
+    from pedsem_ros.conversions.encoding import decode_completed_tracks
+    ids = set()
+    with BagReader(dataset / 'bag') as bag:
+        for message in bag.messages():
+            ids.update(int(i) for i in decode_completed_tracks(message.msg)['track_id'])
+    return len(ids)
+
+
+# ---------------------------------------------------------------- sensor-level replay
+@pytest.mark.skipif(not (DEMO / 'bag' / 'metadata.yaml').exists(), reason='bundled demo bag missing')
+def test_sensor_bag_replay_runs_the_whole_chain(tmp_path):
+    out = tmp_path / 'sensors'
+    assert pedsem(['replay', str(DEMO / 'bag'), '--out', str(out), '--quiet', '--domain-id', '65']) == 0
+    report = _report(out)
+    assert report['mode'] == 'sensors'
+    with BagReader(DEMO / 'bag') as bag:
+        inputs = sum(n for topic, (_, n) in bag.topics().items() if not topic.startswith('ground_truth'))
+    assert report['messages_replayed'] == inputs
+    quality = report['quality']
+    assert quality['detection']['precision'] >= 0.7
+    assert quality['tracking']['completed_track_error']['median_m'] <= 0.3
+    assert report['counts']['tracks_total'] >= 100
+    with BagReader(out / 'bag') as bag:
+        recorded = {topic: count for topic, (_, count) in bag.topics().items()}
+    for topic in ('/pedestrians/detections', '/pedestrians/tracked', '/pedestrians/tracked_map',
+                  '/pedestrians/completed_tracks', '/activity/layers', '/semantic/path'):
+        assert recorded[topic] > 0, topic
+    assert recorded['/pedestrians/completed_tracks'] >= 1
+    with TrackStore(out / 'tracks.sqlite3') as store:
+        assert store.integrity_ok() and len(store) == report['counts']['tracks_total']
+    assert not (out / 'tracks.sqlite3-wal').exists()
+
+
+# ---------------------------------------------------------------- reliability
+def _fails_cleanly(args: list[str], out: Path, capsys, *expected: str) -> str:
+    status = pedsem(args)
+    err = capsys.readouterr().err
+    assert status == 1
+    assert 'Traceback' not in err
+    assert 'error:' in err
+    for text in expected:
+        assert text in err, err
+    assert not out.exists() and not out.with_name(out.name + '.partial').exists()
+    return err
+
+
+def _copy_dataset(src: Path, dst: Path, with_prior: bool = True) -> Path:
+    import shutil
+    shutil.copytree(src / 'bag', dst / 'bag')
+    if with_prior:
+        shutil.copytree(src / 'prior', dst / 'prior')
+    return dst
+
+
+def test_truncated_bag_is_a_clear_error(small_dataset, tmp_path, capsys):
+    root = _copy_dataset(small_dataset, tmp_path / 'truncated')
+    mcap = next((root / 'bag').glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    out = tmp_path / 'out'
+    _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys, 'pedsem replay: error')
+
+
+def test_corrupt_bag_is_a_clear_error(small_dataset, tmp_path, capsys):
+    root = _copy_dataset(small_dataset, tmp_path / 'corrupt')
+    mcap = next((root / 'bag').glob('*.mcap'))
+    data = bytearray(mcap.read_bytes())
+    rng = np.random.default_rng(5)
+    data[64:-64] = rng.integers(0, 256, len(data) - 128, dtype=np.uint8).tobytes()
+    mcap.write_bytes(bytes(data))
+    out = tmp_path / 'out'
+    _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys, 'pedsem replay: error')
+
+
+def test_missing_road_prior_is_a_clear_error(small_dataset, tmp_path, capsys):
+    root = _copy_dataset(small_dataset, tmp_path / 'noprior', with_prior=False)
+    out = tmp_path / 'out'
+    _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys, 'no road prior')
+
+
+def _write_bag_with(path: Path, topic: str, msgtype: str, msgdef: str | None = None) -> None:
+    """A one-message bag; ``msgdef`` registers a type nobody has installed."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    if msgdef is not None:
+        store.register(get_types_from_msg(msgdef, msgtype))
+    cls = store.types[msgtype]
+    header = store.types['std_msgs/msg/Header'](stamp=store.types['builtin_interfaces/msg/Time'](sec=1, nanosec=0),
+                                                 frame_id='laser')
+    if msgdef is not None:
+        msg = cls(header=header, value=1.0)
+    else:  # an Odometry where a LaserScan is expected
+        msg = store.types['nav_msgs/msg/Odometry'](header=header, child_frame_id='base_link', pose=store.types[
+            'geometry_msgs/msg/PoseWithCovariance'](pose=store.types['geometry_msgs/msg/Pose'](
+                position=store.types['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                orientation=store.types['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0)),
+            covariance=np.zeros(36)), twist=store.types['geometry_msgs/msg/TwistWithCovariance'](
+                twist=store.types['geometry_msgs/msg/Twist'](
+                    linear=store.types['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0),
+                    angular=store.types['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)),
+                covariance=np.zeros(36)))
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection(topic, msgtype, typestore=store)
+        writer.write(connection, 1_000_000_000, store.serialize_cdr(msg, msgtype))
+
+
+def test_unknown_message_type_is_a_clear_error(small_dataset, tmp_path, capsys):
+    root = tmp_path / 'unknown'
+    _write_bag_with(root / 'bag', '/scan', 'acme_msgs/msg/Scan', 'std_msgs/Header header\nfloat64 value\n')
+    import shutil
+    shutil.copytree(small_dataset / 'prior', root / 'prior')
+    out = tmp_path / 'out'
+    _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys,
+                   'unknown message type acme_msgs/msg/Scan')
+
+
+def test_topic_of_the_wrong_type_is_a_clear_error(small_dataset, tmp_path, capsys):
+    root = tmp_path / 'wrong'
+    _write_bag_with(root / 'bag', '/scan', 'nav_msgs/msg/Odometry')
+    import shutil
+    shutil.copytree(small_dataset / 'prior', root / 'prior')
+    out = tmp_path / 'out'
+    _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys,
+                   "has type nav_msgs/msg/Odometry, but the graph expects sensor_msgs/msg/LaserScan")
+
+
+def test_remapped_topic_names_are_replayed(small_dataset, tmp_path):
+    """A bag with other topic names works with --remap (here: the tracks under another name)."""
+    from pedsem_ros.bag import BagWriter
+    renamed = tmp_path / 'renamed'
+    with BagReader(small_dataset / 'bag') as bag, BagWriter(renamed / 'bag') as writer:
+        for message in bag.messages():
+            writer.write('/cart/ped_tracks', message.msg, message.t_ns)
+    import shutil
+    shutil.copytree(small_dataset / 'prior', renamed / 'prior')
+    out = tmp_path / 'out'
+    assert pedsem(['replay', str(renamed / 'bag'), '--out', str(out), '--quiet', '--no-record',
+                   '--remap', '/cart/ped_tracks:=pedestrians/completed_tracks', '--domain-id', '66']) == 0
+    assert _report(out)['counts']['tracks_total'] == _report_counts_from_bag(small_dataset)
