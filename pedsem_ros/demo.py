@@ -69,7 +69,8 @@ def run_demo(out: Path, bags: Path | None = None, log=print) -> int:
             raise DemoError(f'replay of {dataset} failed: {err}') from err
     lines = ['# pedsem demo', '']
     for name, _ in runs:
-        lines += [f'## {name}', '', (out / name / 'report.md').read_text().split('\n', 2)[-1].strip(), '',
+        body = (out / name / 'report.md').read_text().split('\n', 2)[-1].strip().replace('\n## ', '\n### ')
+        lines += [f'## {name}', '', body, '',
                   f'Picture: `{name}/semantic_map.png`', '']
     (out / 'summary.md').write_text('\n'.join(lines))
     log(f'pedsem demo: done; see {out / "summary.md"} and {out}/*/semantic_map.png')

@@ -1,6 +1,7 @@
 """The package is what ROS users expect: package.xml, setup.py, pins, ament index, pure cores."""
 import ast
 import re
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -53,6 +54,27 @@ def test_every_message_package_used_is_declared():
     assert used <= declared, f'undeclared in package.xml: {sorted(used - declared)}'
     for python_dep in ('python3-numpy', 'python3-scipy', 'python3-sklearn', 'python3-opencv', 'python3-yaml'):
         assert python_dep in declared
+
+
+#: import name -> package.xml key, for every third-party module the package may import.
+PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sklearn': 'python3-sklearn',
+               'cv2': 'python3-opencv', 'yaml': 'python3-yaml', 'rosbags': 'python3-rosbags-pip',
+               'threadpoolctl': 'python3-threadpoolctl'}
+
+
+def test_every_third_party_import_is_declared():
+    root = ET.parse(REPO / 'package.xml').getroot()
+    declared = {e.text for e in root.iter() if e.tag.endswith('depend')}
+    missing = {}
+    for path in PKG.rglob('*.py'):
+        for name in imported_top_modules(path):
+            top = name.split('.')[0]
+            if top in sys.stdlib_module_names or top in ('pedsem_ros', '__future__') or not top:
+                continue
+            key = PYTHON_KEYS.get(top, top)  # ROS packages import under their own name
+            if key not in declared:
+                missing.setdefault(key, str(path.relative_to(REPO)))
+    assert not missing, f'imported but not in package.xml: {missing}'
 
 
 def test_requirements_are_pinned_and_complete():

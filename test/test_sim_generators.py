@@ -216,3 +216,15 @@ def test_cli_and_profiles(tmp_path, capsys):
     assert TrackSimParams.with_overrides(standing_fraction=0.2).pedestrians == {'standing_fraction': 0.2}
     with pytest.raises(ValueError, match='unknown track-level parameter'):
         TrackSimParams.with_overrides(colour='red')
+
+
+def test_track_dataset_is_byte_identical_for_the_same_seed(tmp_path):
+    """Same world, duration and seed: the same files, byte for byte (bag, labels, prior, truth)."""
+    roots = [tmp_path / name for name in ('first', 'second')]
+    for root in roots:
+        generate_track_dataset('campus', root, duration_s=600.0, seed=4)
+    files = sorted(p.relative_to(roots[0]) for p in roots[0].rglob('*') if p.is_file())
+    assert any(str(f).startswith('bag/') and str(f).endswith('.mcap') for f in files)
+    assert files == sorted(p.relative_to(roots[1]) for p in roots[1].rglob('*') if p.is_file())
+    different = [str(f) for f in files if (roots[0] / f).read_bytes() != (roots[1] / f).read_bytes()]
+    assert not different, f'differ between two runs: {different}'

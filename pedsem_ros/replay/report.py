@@ -217,6 +217,8 @@ def write_report(report: dict[str, Any], work: Path) -> None:
         f"- tracks: {c['tracks_total']} ({c['moving']} moving, {c['static']} static, {c['noisy']} noisy); "
         f"clusters A/B: {c['cluster_a']}/{c['cluster_b']}; {c['tuples']} tuples",
         f"- entrance/exit objects: {c['entrance_exit_objects']}",
+        f"- timings: playing the bags {report['timings'].get('play_s', 0):.1f} s, learning and mapping "
+        f"{report['timings'].get('learn_and_map_s', 0):.1f} s",
     ]
     if report.get('rejected_inputs'):
         lines.append('- rejected inputs: ' + '; '.join(f'{node}: ' + ', '.join(f'{k} {v}' for k, v in counts.items())
@@ -253,7 +255,13 @@ def write_report(report: dict[str, Any], work: Path) -> None:
             lines.append(f"Completed tracks vs true positions: median {_fmt(e['median_m'], 2)} m, "
                          f"95th percentile {_fmt(e['p95_m'], 2)} m over {e['points']} observations.")
         act = quality.get('activity') or {}
-        for key, text in act.get('summary_lines', []):
-            lines.append(f'{key}: {text}')
-    lines += ['', 'Files: ' + ', '.join(f'`{p}`' for p in report['outputs'] if '/' not in p or p.startswith('semantic'))]
+        if 'axial_direction_error_deg' in act:
+            lines.append(f"Learned direction on the true walking ways ({act['way_cells']} cells, "
+                         f"{_fmt(100 * act['observed_fraction'], 0)} % observed): axial error median "
+                         f"{_fmt(act['axial_direction_error_deg']['median'], 1)} deg, 90th percentile "
+                         f"{_fmt(act['axial_direction_error_deg']['p90'], 1)} deg; mean speed there "
+                         f"{_fmt(act['speed_mean_on_ways']['median'], 2)} m/s (median over cells).")
+    lines += ['', 'Files: ' + ', '.join(f'`{p}`' for p in report['outputs'] if '/' not in p)
+              + (', `bag/` (everything the nodes published, mcap)' if any(p.startswith('bag/') for p in report['outputs'])
+                 else '')]
     (work / 'report.md').write_text('\n'.join(lines) + '\n')

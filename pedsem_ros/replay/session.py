@@ -107,6 +107,7 @@ class ReplaySession:
         self.ground_truth_messages: dict[str, list[tuple[int, Any]]] = {}
         self.timings: dict[str, float] = {}
         self._track_ids: dict[tuple[int, int], int] = {}
+        self.replayed_sim_s = 0.0  #: simulated seconds replayed so far (read by benchmarks' samplers)
 
     # ---- set-up -------------------------------------------------------------------------------
     def _resolve_files(self) -> dict[str, Path | None]:
@@ -301,7 +302,8 @@ class ReplaySession:
                         player.publish(target, msg)
                         quiescence.wait(executor, timeout=o.stall_timeout)
                         done += 1
-                        progress.update(done, sim_seconds + (message.t_ns - plan.start_ns) * 1e-9)
+                        self.replayed_sim_s = sim_seconds + (message.t_ns - plan.start_ns) * 1e-9
+                        progress.update(done, self.replayed_sim_s)
             except BagError as err:
                 raise ReplayInputError(f'{plan.path}: {err}') from err
             sim_seconds += plan.duration_s

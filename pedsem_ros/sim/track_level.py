@@ -506,7 +506,9 @@ def generate_track_dataset(world: World | str, out_dir: str | Path, duration_s: 
     write_track_labels(paths.tracks_csv, run.labels)
     generator = {'generator': 'tracks', 'world': world.name, 'seed': int(seed), 'duration_s': float(duration_s),
                  'start_time': run.params.start_time, 'class_counts': run.class_counts(),
-                 'stats': run.stats, 'params': dataclasses.asdict(run.params)}
+                 # wall-clock timings stay out of the file, so that the same seed gives the same bytes
+                 'stats': {k: v for k, v in run.stats.items() if k != 'timings_s'},
+                 'params': dataclasses.asdict(run.params)}
     write_static_files(world, paths.root, generator=generator)
     run.stats['timings_s']['write'] = wallclock.perf_counter() - t
     return run

@@ -1,0 +1,80 @@
+"""Replay rate against real time: the bundled sensor drive (whole chain) and a 10-hour track collection.
+
+    .venv/bin/python bench/bench_replay.py [--skip-sensors] [--skip-tracks] [--work DIR]
+
+Targets (issue 7): the full sensor chain at least 10x real time; the 10-hour collection mapped
+(learner + mapper, from the bag to the written output) in under 2 minutes. Each replay is a
+``pedsem replay`` session in this process, as ``make demo`` runs it. For comparison the sensor
+bag is also replayed with the laser scanner alone (the LIDAR cloud and the camera remapped away),
+in the same run. Every figure comes from the sessions' own timers (report.json).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+
+from pedsem_ros.demo import ensure_track_collection  # noqa: E402
+from pedsem_ros.replay.session import ReplayOptions, ReplaySession  # noqa: E402
+
+LASER_ONLY = {'lidar/points': 'unused/lidar_points', 'camera/image_raw/compressed': 'unused/image',
+              'camera/camera_info': 'unused/camera_info'}
+
+
+def replay(bag: Path, out: Path, **kwargs) -> dict:
+    options = ReplayOptions(bags=[bag], out=out, progress=False, **kwargs)
+    return ReplaySession(options, log=lambda text: None).run()
+
+
+def line(name: str, report: dict) -> str:
+    t = report['timings']
+    sim = report['simulated_seconds']
+    return (f'{name:34s} {sim:9.1f} s data  play {t["play_s"]:7.1f} s  learn+map {t["learn_and_map_s"]:6.1f} s  '
+            f'total {t["total_s"]:7.1f} s  {sim / t["total_s"]:8.1f}x real time (play alone '
+            f'{sim / max(t["play_s"], 1e-9):.1f}x)')
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--skip-sensors', action='store_true')
+    parser.add_argument('--skip-tracks', action='store_true')
+    parser.add_argument('--work', type=Path, default=None, help='keep the outputs here (default: a temp dir)')
+    args = parser.parse_args()
+    work = args.work or Path(tempfile.mkdtemp(prefix='pedsem_bench_replay_'))
+    work.mkdir(parents=True, exist_ok=True)
+    print(f'cpu count {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}, outputs in {work}')
+    results = []
+    if not args.skip_sensors:
+        bag = ROOT / 'bags' / 'demo_campus' / 'bag'
+        results.append(('sensors: LIDAR + camera + laser', replay(bag, work / 'sensors_full')))
+        results.append(('sensors: laser only', replay(bag, work / 'sensors_laser', remap=LASER_ONLY)))
+        results.append(('sensors: full, no output bag', replay(bag, work / 'sensors_norecord', record=False)))
+    if not args.skip_tracks:
+        dataset = ensure_track_collection(ROOT / 'bags', log=print)
+        results.append(('tracks: 10 h campus collection', replay(dataset / 'bag', work / 'tracks_10h')))
+    print()
+    for name, report in results:
+        print(line(name, report))
+    print()
+    for name, report in results:
+        if name.startswith('sensors: LIDAR'):
+            rate = report['simulated_seconds'] / report['timings']['total_s']
+            print(f'target: full sensor chain >= 10x real time: {rate:.1f}x -> {"met" if rate >= 10 else "NOT met"}')
+        if name.startswith('tracks'):
+            total = report['timings']['total_s']
+            print(f'target: 10-hour collection mapped in < 120 s: {total:.1f} s -> {"met" if total < 120 else "NOT met"}')
+    if args.work is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
