@@ -23,6 +23,8 @@ import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
+import rclpy.logging
+from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 
 from .. import topics
@@ -189,6 +191,9 @@ class ReplaySession:
             cli_args = ['--ros-args', '--params-file', str(o.params_file)] if o.params_file else None
             for role in self._roles(mode):
                 cls = node_class(role)
+                # Off a terminal the replay stays quiet: only the nodes' warnings and errors.
+                rclpy.logging.set_logger_level(
+                    cls.NODE_NAME, LoggingSeverity.INFO if self._show_progress() else LoggingSeverity.WARN)
                 try:
                     node = cls(context=context, reliable_inputs=True, cli_args=cli_args,
                                parameter_overrides=self._overrides(role, cls, work, files),
@@ -245,6 +250,9 @@ class ReplaySession:
         _move_into_place(work, out)
         return report
 
+    def _show_progress(self) -> bool:
+        return sys.stderr.isatty() if self.options.progress is None else bool(self.options.progress)
+
     def _make_executor(self, context: Context) -> Executor:
         if self.options.executor == 'events':
             from rclpy.experimental import EventsExecutor
@@ -274,8 +282,7 @@ class ReplaySession:
               nodes: list[PedsemNode], mode: str) -> float:
         o = self.options
         total = sum(p.message_count for p in self.plans)
-        progress = _Progress(total, sum(p.duration_s for p in self.plans),
-                             sys.stderr.isatty() if o.progress is None else o.progress)
+        progress = _Progress(total, sum(p.duration_s for p in self.plans), self._show_progress())
         period_ns = max(1, int(o.clock_period * 1e9))
         done = 0
         sim_seconds = 0.0
