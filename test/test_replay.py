@@ -296,3 +296,18 @@ def test_remapped_topic_names_are_replayed(small_dataset, tmp_path):
     assert pedsem(['replay', str(renamed / 'bag'), '--out', str(out), '--quiet', '--no-record',
                    '--remap', '/cart/ped_tracks:=pedestrians/completed_tracks', '--domain-id', '66']) == 0
     assert _report(out)['counts']['tracks_total'] == _report_counts_from_bag(small_dataset)
+
+
+def test_remap_file_and_command_line_remaps_combine(tmp_path):
+    from pedsem_ros.replay.inputs import ReplayInputError, parse_remaps
+    remap_file = tmp_path / 'remap.yaml'
+    remap_file.write_text('/ldmrs/cloud: lidar/points\n/cart/odom: /odom\n')
+    mapping = parse_remaps(['/amcl_pose:=localization/pose', '/cart/odom:=odom_fused'], remap_file)
+    # names are compared without the leading slash; the command line wins over the file
+    assert mapping == {'ldmrs/cloud': 'lidar/points', 'cart/odom': 'odom_fused', 'amcl_pose': 'localization/pose'}
+    for bad in (['no_separator'], [':=target'], ['source:=']):
+        with pytest.raises(ReplayInputError):
+            parse_remaps(bad)
+    remap_file.write_text('- not a mapping\n')
+    with pytest.raises(ReplayInputError):
+        parse_remaps([], remap_file)
