@@ -5,8 +5,9 @@
 Without ``--dataset`` the hour is generated first (campus world, the ``demo`` sensor profile,
 deterministic; it takes about as long as the data lasts) into ``bags/generated/soak_<minutes>min``.
 A sampler thread reads the resident set size (``/proc/self/status``) once a second while
-``pedsem replay`` runs in this process, and the peak RSS is printed at 10, 30 and 60 simulated
-minutes, with the growth between 10 and 60 minutes. Completed tracks accumulate in the learner
+``pedsem replay`` runs in this process (without an output bag). The peak RSS of the play phase is
+printed at 1, 10, 30 and 60 simulated minutes, with the growth from minute 10 to the end, and the
+peak of the final learning and mapping separately. Completed tracks accumulate in the learner
 by design (one record per track); everything else must stay flat.
 """
 from __future__ import annotations
@@ -53,13 +54,13 @@ def main() -> int:
     out = Path(tempfile.mkdtemp(prefix='pedsem_soak_')) / 'out'
     session = ReplaySession(ReplayOptions(bags=[dataset / 'bag'], out=out, progress=False, record=False),
                             log=lambda text: None)
-    samples: list[tuple[float, float, float]] = []   # (wall s, simulated s, RSS MiB)
+    samples: list[tuple[float, float, float, str]] = []   # (wall s, simulated s, RSS MiB, phase)
     done = threading.Event()
     started = time.monotonic()
 
     def sample() -> None:
         while not done.is_set():
-            samples.append((time.monotonic() - started, session.replayed_sim_s, rss_mib()))
+            samples.append((time.monotonic() - started, session.replayed_sim_s, rss_mib(), session.phase))
             done.wait(1.0)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -69,19 +70,23 @@ def main() -> int:
     finally:
         done.set()
         sampler.join()
-    samples.append((time.monotonic() - started, session.replayed_sim_s, rss_mib()))
     print(f"replayed {report['simulated_seconds'] / 60:.1f} min of data in {report['timings']['total_s'] / 60:.1f} min "
           f"({report['simulated_seconds'] / report['timings']['total_s']:.2f}x real time); "
           f"{report['counts']['tracks_total']} completed tracks")
-    print('simulated minute   peak RSS so far (MiB)')
-    marks = [m for m in (1, 10, 30, 60) if m <= args.minutes] + ['end']
-    for mark in marks:
-        limit = float('inf') if mark == 'end' else 60.0 * mark
-        during = [rss for _, sim, rss in samples if sim <= limit]
-        print(f'{str(mark):>16s}   {max(during):8.1f}')
-    at10 = max(rss for _, sim, rss in samples if sim <= 600.0) if args.minutes >= 10 else float('nan')
-    play_peak = max(rss for _, sim, rss in samples if sim < report['simulated_seconds'] - 1.0)
-    print(f'growth of the peak from minute 10 to the end of play: {play_peak - at10:+.1f} MiB')
+    play = [(sim, rss) for _, sim, rss, phase in samples if phase == 'play']
+    print('while playing: simulated minute   peak RSS so far (MiB)')
+    for mark in [m for m in (1, 10, 30, 60) if m <= args.minutes]:
+        during = [rss for sim, rss in play if sim <= 60.0 * mark]
+        print(f'{mark:>30d}   {max(during):8.1f}')
+    play_peak = max(rss for _, rss in play)
+    print(f'{"end of play":>30s}   {play_peak:8.1f}')
+    learning = [rss for *_, rss, phase in samples if phase == 'learn_and_map']
+    if learning:
+        print(f'{"learning and mapping (peak)":>30s}   {max(learning):8.1f}')
+    if args.minutes >= 10:
+        at10 = max(rss for sim, rss in play if sim <= 600.0)
+        print(f'growth of the peak from minute 10 to the end of play: {play_peak - at10:+.1f} MiB '
+              f'({(play_peak - at10) / max(args.minutes - 10, 1e-9):.1f} MiB per simulated minute)')
     return 0
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import __version__, topics
 
-__all__ = ['build_report', 'write_report', 'FRAGMENT_CELLS', 'DETECTION_RANGE', 'DETECTION_HALF_FOV']
+__all__ = ['build_report', 'write_report', 'ground_truth_frame', 'FRAGMENT_CELLS', 'DETECTION_RANGE', 'DETECTION_HALF_FOV']
 
 #: Fragment size removed in the "fragments removed" semantic figures (cells, as docs/semantics.md).
 FRAGMENT_CELLS = 12
@@ -55,15 +55,13 @@ def _recorded(work: Path, wanted: set[str]) -> dict[str, list[tuple[int, Any]]]:
     return out
 
 
-def _ground_truth_frames(messages: list[tuple[int, Any]]) -> list[tuple[float, np.ndarray, np.ndarray]]:
+def ground_truth_frame(msg: Any) -> tuple[float, np.ndarray, np.ndarray]:
+    """One ``ground_truth/pedestrians*`` message -> ``(stamp s, person ids, (n, 2) positions m)``."""
     from ..conversions.encoding import decode_ground_truth
     from ..conversions.time import time_msg_to_sec
-    frames = []
-    for _, msg in messages:
-        rows = decode_ground_truth(msg)
-        frames.append((time_msg_to_sec(msg.header.stamp), rows['person_id'].astype(np.int64),
-                       np.column_stack([rows['x'], rows['y']]).astype(np.float64)))
-    return frames
+    rows = decode_ground_truth(msg)
+    return (time_msg_to_sec(msg.header.stamp), rows['person_id'].astype(np.int64),
+            np.column_stack([rows['x'], rows['y']]).astype(np.float64))
 
 
 def _detection_quality(detections: list[tuple[int, Any]], gt_base: list[tuple[float, np.ndarray, np.ndarray]]) -> dict:
@@ -175,8 +173,8 @@ def _quality(session: Any, result: dict[str, Any], mode: str, files: dict[str, P
         'semantic': evaluate_against_dataset(mapper.result, mapper.road, dataset_root, fragment_cells=FRAGMENT_CELLS)}
     if mode == 'sensors':
         recorded = _recorded(work, {'/' + topics.DETECTIONS, '/' + topics.TRACKED_MAP, '/' + topics.COMPLETED_TRACKS})
-        gt_base = _ground_truth_frames(session.ground_truth_messages.get(topics.GT_PEDESTRIANS_BASE, []))
-        gt_map = _ground_truth_frames(session.ground_truth_messages.get(topics.GT_PEDESTRIANS, []))
+        gt_base = session.ground_truth_frames.get(topics.GT_PEDESTRIANS_BASE, [])
+        gt_map = session.ground_truth_frames.get(topics.GT_PEDESTRIANS, [])
         quality['detection'] = _detection_quality(recorded['/' + topics.DETECTIONS], gt_base)
         from ..conversions.encoding import decode_completed_tracks
         rows = [decode_completed_tracks(m) for _, m in recorded['/' + topics.COMPLETED_TRACKS]]

@@ -35,6 +35,7 @@ from .engine import Quiescence, ReplayStall
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .player import BagPlayerNode
 from .recorder import RecorderNode
+from .report import ground_truth_frame
 
 __all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall']
 
@@ -106,10 +107,12 @@ class ReplaySession:
         self.options = options
         self.log = log or (lambda text: print(text, file=sys.stderr))
         self.plans: list[BagPlan] = []
-        self.ground_truth_messages: dict[str, list[tuple[int, Any]]] = {}
+        #: ground-truth topic -> ``(stamp s, person ids, (n, 2) positions)`` per message
+        self.ground_truth_frames: dict[str, list[tuple[float, np.ndarray, np.ndarray]]] = {}
         self.timings: dict[str, float] = {}
         self._track_ids: dict[tuple[int, int], int] = {}
         self.replayed_sim_s = 0.0  #: simulated seconds replayed so far (read by benchmarks' samplers)
+        self.phase = 'setup'       #: 'setup', 'play', 'learn_and_map', 'done' (ditto)
 
     # ---- set-up -------------------------------------------------------------------------------
     def _resolve_files(self) -> dict[str, Path | None]:
@@ -229,9 +232,11 @@ class ReplaySession:
             self._wait_for_matching(executor, everyone)
             quiescence = Quiescence(everyone, ignore_topics=_latched_topics(everyone))
             play_started = time.monotonic()
+            self.phase = 'play'
             sim_seconds = self._play(executor, player, quiescence, nodes, mode)
             self.timings['play_s'] = time.monotonic() - play_started
             finish_started = time.monotonic()
+            self.phase = 'learn_and_map'
             result = self._finish(executor, quiescence, nodes, mode, work)
             self.timings['learn_and_map_s'] = time.monotonic() - finish_started
             if recorder is not None:
@@ -248,6 +253,7 @@ class ReplaySession:
                 node.destroy_node()
             rclpy.try_shutdown(context=context)
         _move_into_place(work, out)
+        self.phase = 'done'
         return report
 
     def _show_progress(self) -> bool:
@@ -290,13 +296,17 @@ class ReplaySession:
             if index > 0 and mode == 'sensors':
                 self._between_drives(executor, quiescence, nodes)
             next_tick = None
-            wanted = set(plan.play) | set(plan.ground_truth)
+            # Ground-truth people are kept (as compact arrays) only when the report can score
+            # detections and tracks against them: that needs the output bag.
+            truth_topics = {t for t, g in plan.ground_truth.items()
+                            if o.record and g in (topics.GT_PEDESTRIANS, topics.GT_PEDESTRIANS_BASE)}
+            wanted = set(plan.play) | truth_topics
             try:
                 with BagReader(plan.path) as reader:
                     for message in reader.messages(topics=wanted):
-                        if message.topic in plan.ground_truth:
-                            self.ground_truth_messages.setdefault(plan.ground_truth[message.topic], []).append(
-                                (message.t_ns, message.msg))
+                        if message.topic in truth_topics:
+                            self.ground_truth_frames.setdefault(plan.ground_truth[message.topic], []).append(
+                                ground_truth_frame(message.msg))
                             continue
                         if next_tick is None or message.t_ns >= next_tick:
                             player.publish_clock(message.t_ns)
