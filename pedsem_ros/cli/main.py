@@ -46,7 +46,7 @@ def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     progress.add_argument('--quiet', dest='progress', action='store_false', help='never show progress')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help="rclpy executor: 'events' (EventsExecutor, fastest) or 'single'")
-    p.add_argument('--domain-id', type=int, help='DDS domain for the private graph (default: derived from the pid)')
+    p.add_argument('--domain-id', type=int, help='DDS domain for the private graph (default: one of 201-232, from the pid)')
     p.set_defaults(func=_run_replay)
 
 
@@ -161,7 +161,11 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, 'func', None) is None:
         parser.print_help()
         return EXIT_USAGE
-    return args.func(args)
+    try:
+        return args.func(args)
+    except BrokenPipeError:  # e.g. `pedsem bag info BAG | head`: the reader left, not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
 
 
 if __name__ == '__main__':

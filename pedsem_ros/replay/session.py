@@ -37,7 +37,10 @@ from .player import BagPlayerNode
 from .recorder import RecorderNode
 from .report import ground_truth_frame
 
-__all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall']
+__all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall', 'REPLAY_DOMAINS']
+
+#: DDS domain ids a replay picks from by default (the highest ones Fast DDS allows on one host).
+REPLAY_DOMAINS = range(201, 233)
 
 
 @dataclasses.dataclass
@@ -183,7 +186,10 @@ class ReplaySession:
     def _run_in(self, work: Path, out: Path, files: dict[str, Path | None], mode: str, started: float) -> dict[str, Any]:
         o = self.options
         context = Context()
-        domain = o.domain_id if o.domain_id is not None else 1 + (os.getpid() * 7) % 200
+        # A private DDS domain. 201..232 is outside the range the test harness cycles through
+        # (pedsem_ros.testing, 1..200) and above the usual vehicle domains: a replay next to a
+        # live graph or a test run must not exchange messages with it.
+        domain = o.domain_id if o.domain_id is not None else REPLAY_DOMAINS[os.getpid() % len(REPLAY_DOMAINS)]
         rclpy.init(context=context, domain_id=domain)
         from ..live import node_class
         nodes: list[PedsemNode] = []
