@@ -212,9 +212,7 @@ class ReplaySession:
                 nodes.append(node)
                 self.roles[role] = node
             graph_topics = sorted({t for plan in self.plans for t in plan.types.items()})
-            latched = frozenset()
-            player = BagPlayerNode(context=context, latched_topics=latched,
-                                   track_topics=frozenset({topics.COMPLETED_TRACKS}),
+            player = BagPlayerNode(context=context, track_topics=frozenset({topics.COMPLETED_TRACKS}),
                                    parameter_overrides=[Parameter('use_sim_time', value=True)],
                                    start_parameter_services=False)
             from ..bag import message_class
