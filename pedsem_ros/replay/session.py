@@ -318,8 +318,8 @@ class ReplaySession:
                             quiescence.wait(executor, timeout=o.stall_timeout)
                         target = plan.play[message.topic]
                         msg = message.msg
-                        if target == topics.COMPLETED_TRACKS:
-                            msg = self._renumber_tracks(index, msg)
+                        if target == topics.COMPLETED_TRACKS and len(self.plans) > 1:
+                            msg = self._renumber_tracks(index, msg)  # ids are unique within one bag
                         player.publish(target, msg)
                         quiescence.wait(executor, timeout=o.stall_timeout)
                         done += 1

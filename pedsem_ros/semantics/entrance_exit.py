@@ -32,17 +32,14 @@ except ImportError:  # pragma: no cover
     threadpool_limits = None
 
 from pedsem_ros.core.grid import GridGeometry
-from pedsem_ros.semantics.feature_models import (
-    CellFeatures, boundary_position_density, direction_variance_densities, naive_bayes_posterior,
-    path_feature_likelihoods, perpendicular_direction_density, uniform_direction_density,
-    uniform_position_density)
+from pedsem_ros.semantics.feature_models import BoundaryCellClassifier, perpendicular_direction_density
 from pedsem_ros.semantics.mrf import remove_small_fragments
 
 __all__ = ['EntranceExitClassifier', 'EntranceExitObject', 'GaussianMixture2D', 'cluster_entrance_exits',
            'select_components_bic']
 
 
-class EntranceExitClassifier:
+class EntranceExitClassifier(BoundaryCellClassifier):
     """Naive Bayes ``p(EE | F_pp, F_d, F_dv, F_p)`` per cell.
 
     Args:
@@ -56,26 +53,12 @@ class EntranceExitClassifier:
 
     def __init__(self, prior: float = 0.15, epsilon: float = 0.01, k: float | None = None,
                  radius: float = 2.0, direction_reference: str = 'boundary') -> None:
-        self.prior = prior
-        self.epsilon = epsilon
-        self.k = k
-        self.radius = radius
-        self.direction_reference = direction_reference
+        super().__init__(prior, epsilon, k, radius, direction_reference)
 
-    def posterior(self, features: CellFeatures) -> np.ndarray:
-        """``p(EE | F)`` per cell, NaN where the features are not valid."""
-        k = features.path_k(self.k, self.epsilon)
-        pp_class, pp_other = path_feature_likelihoods(features.path, self.epsilon, k)
-        v_min, v_max = features.variance_range()
-        dv_class, dv_other = direction_variance_densities(features.direction_variance, v_min, v_max)
-        delta = features.angle(self.direction_reference)
-        posterior = naive_bayes_posterior(
-            self.prior,
-            [pp_class, perpendicular_direction_density(delta), dv_class,
-             boundary_position_density(features.boundary_distance, self.radius)],
-            [pp_other, uniform_direction_density(delta), dv_other,
-             uniform_position_density(features.boundary_distance, features.road_width, self.radius)])
-        return np.where(features.valid, posterior, np.nan)
+    @staticmethod
+    def direction_density(delta: np.ndarray) -> np.ndarray:
+        """Entrances and exits lead across the boundary: perpendicular to it."""
+        return perpendicular_direction_density(delta)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -42,7 +42,7 @@ __all__ = [
     'acute_angle', 'perpendicular_direction_density', 'parallel_direction_density',
     'uniform_direction_density', 'direction_variance_densities', 'boundary_position_density',
     'uniform_position_density', 'path_feature_likelihoods', 'crossing_position_densities',
-    'naive_bayes_posterior', 'CellFeatures',
+    'naive_bayes_posterior', 'CellFeatures', 'BoundaryCellClassifier',
 ]
 
 _HALF_PI = 0.5 * math.pi
@@ -205,3 +205,47 @@ class CellFeatures:
         """``k`` for the path feature: the given value, or the path / road area ratio clipped to (eps, 1-eps)."""
         value = self.path_ratio if k is None or k <= 0.0 else float(k)
         return float(np.clip(value, epsilon, 1.0 - epsilon))
+
+
+class BoundaryCellClassifier:
+    """Naive Bayes ``p(C | F_pp, F_d, F_dv, F_p)`` for a class of path cells near the road boundary.
+
+    The entrance/exit and sidewalk classifiers share every feature model but the direction:
+    subclasses set :meth:`direction_density` (perpendicular or parallel to the reference).
+
+    Args:
+        prior: class prior ``p(C)``.
+        epsilon: ``p(non-PP | C)``.
+        k: ``p(PP | non-C)``; ``None`` or <= 0 uses the extracted path area / road area.
+        radius: distance from the road boundary within which class cells lie, m.
+        direction_reference: ``'boundary'`` (angle to the nearest road boundary, which follows
+            corners) or ``'link'`` (the paper: angle to the nearest road link).
+    """
+
+    def __init__(self, prior: float, epsilon: float = 0.01, k: float | None = None, radius: float = 2.0,
+                 direction_reference: str = 'link') -> None:
+        self.prior = prior
+        self.epsilon = epsilon
+        self.k = k
+        self.radius = radius
+        self.direction_reference = direction_reference
+
+    @staticmethod
+    def direction_density(delta: np.ndarray) -> np.ndarray:
+        """``p(F_d | C)`` of the acute angle to the reference (rad)."""
+        raise NotImplementedError
+
+    def posterior(self, features: CellFeatures) -> np.ndarray:
+        """``p(C | F)`` per cell, NaN where the features are not valid."""
+        k = features.path_k(self.k, self.epsilon)
+        pp_class, pp_other = path_feature_likelihoods(features.path, self.epsilon, k)
+        v_min, v_max = features.variance_range()
+        dv_class, dv_other = direction_variance_densities(features.direction_variance, v_min, v_max)
+        delta = features.angle(self.direction_reference)
+        posterior = naive_bayes_posterior(
+            self.prior,
+            [pp_class, self.direction_density(delta), dv_class,
+             boundary_position_density(features.boundary_distance, self.radius)],
+            [pp_other, uniform_direction_density(delta), dv_other,
+             uniform_position_density(features.boundary_distance, features.road_width, self.radius)])
+        return np.where(features.valid, posterior, np.nan)

@@ -10,15 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from pedsem_ros.semantics.feature_models import (
-    CellFeatures, boundary_position_density, direction_variance_densities, naive_bayes_posterior,
-    parallel_direction_density, path_feature_likelihoods, uniform_direction_density,
-    uniform_position_density)
+from pedsem_ros.semantics.feature_models import BoundaryCellClassifier, parallel_direction_density
 
 __all__ = ['SidewalkClassifier']
 
 
-class SidewalkClassifier:
+class SidewalkClassifier(BoundaryCellClassifier):
     """Naive Bayes ``p(SW | F_pp, F_d, F_dv, F_p)`` per cell.
 
     Args:
@@ -31,23 +28,9 @@ class SidewalkClassifier:
 
     def __init__(self, prior: float = 0.3, epsilon: float = 0.01, k: float | None = None,
                  radius: float = 4.0, direction_reference: str = 'link') -> None:
-        self.prior = prior
-        self.epsilon = epsilon
-        self.k = k
-        self.radius = radius
-        self.direction_reference = direction_reference
+        super().__init__(prior, epsilon, k, radius, direction_reference)
 
-    def posterior(self, features: CellFeatures) -> np.ndarray:
-        """``p(SW | F)`` per cell, NaN where the features are not valid."""
-        k = features.path_k(self.k, self.epsilon)
-        pp_class, pp_other = path_feature_likelihoods(features.path, self.epsilon, k)
-        v_min, v_max = features.variance_range()
-        dv_class, dv_other = direction_variance_densities(features.direction_variance, v_min, v_max)
-        delta = features.angle(self.direction_reference)
-        posterior = naive_bayes_posterior(
-            self.prior,
-            [pp_class, parallel_direction_density(delta), dv_class,
-             boundary_position_density(features.boundary_distance, self.radius)],
-            [pp_other, uniform_direction_density(delta), dv_other,
-             uniform_position_density(features.boundary_distance, features.road_width, self.radius)])
-        return np.where(features.valid, posterior, np.nan)
+    @staticmethod
+    def direction_density(delta: np.ndarray) -> np.ndarray:
+        """Sidewalk pedestrians walk alongside the road: parallel to the reference."""
+        return parallel_direction_density(delta)

@@ -200,8 +200,24 @@ _PART_MATERIAL = np.zeros(4, dtype=np.int16)
 _PART_MATERIAL[[LEG, TORSO, ARM, HEAD]] = [Scene.PERSON_LEG, Scene.PERSON_TORSO, Scene.PERSON_ARM, Scene.PERSON_HEAD]
 
 
+class _SweepGeometry:
+    """Beam layout shared by the scanner configs (``fov_deg``, ``resolution_deg``)."""
+
+    fov_deg: float
+    resolution_deg: float
+
+    @property
+    def n_beams(self) -> int:
+        return int(round(self.fov_deg / self.resolution_deg)) + 1
+
+    @property
+    def angles(self) -> np.ndarray:
+        """Beam angles in the sensor frame, rad, from ``-fov/2`` counter-clockwise."""
+        return np.deg2rad(-self.fov_deg / 2.0 + self.resolution_deg * np.arange(self.n_beams))
+
+
 @dataclasses.dataclass
-class LaserConfig:
+class LaserConfig(_SweepGeometry):
     """A 2D scanner (``sensor_msgs/LaserScan`` in ``frame_id``). Angles in degrees, ranges in m.
 
     ``pose`` = [x, y, z, roll, pitch, yaw] in ``base_link`` (m, rad). Ranges are quantised to
@@ -223,18 +239,9 @@ class LaserConfig:
     far_dropout: float = 0.3
     intensities: bool = True
 
-    @property
-    def n_beams(self) -> int:
-        return int(round(self.fov_deg / self.resolution_deg)) + 1
-
-    @property
-    def angles(self) -> np.ndarray:
-        """Beam angles in the sensor frame, rad, from ``-fov/2`` counter-clockwise."""
-        return np.deg2rad(-self.fov_deg / 2.0 + self.resolution_deg * np.arange(self.n_beams))
-
 
 @dataclasses.dataclass
-class LidarConfig:
+class LidarConfig(_SweepGeometry):
     """A multi-layer scanner like the SICK LD-MRS (``PointCloud2`` in ``frame_id``, field ``ring``).
 
     ``layer_pitch_deg`` are the elevations of the scan planes (ring 0 = the first = lowest).
@@ -256,14 +263,6 @@ class LidarConfig:
     dropout_prob: float = 0.02
     far_dropout: float = 0.4
     point_resolution: float = 1.0 / 256.0
-
-    @property
-    def n_beams(self) -> int:
-        return int(round(self.fov_deg / self.resolution_deg)) + 1
-
-    @property
-    def angles(self) -> np.ndarray:
-        return np.deg2rad(-self.fov_deg / 2.0 + self.resolution_deg * np.arange(self.n_beams))
 
 
 @dataclasses.dataclass
