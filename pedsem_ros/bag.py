@@ -282,13 +282,18 @@ class BagReader:
         return sum(c.msgcount for c in self.reader.connections if wanted is None or c.topic in wanted)
 
     def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
-                 stop_ns: int | None = None, raw: bool = False) -> Iterator[BagMessage]:
-        """Messages in timestamp order; ``raw=True`` yields the serialised bytes instead of objects."""
+                 stop_ns: int | None = None, raw: bool | Iterable[str] = False) -> Iterator[BagMessage]:
+        """Messages in timestamp order.
+
+        raw: ``True`` yields the serialised bytes (as stored: CDR in a ROS 2 bag) instead of
+        message objects, for every topic; a collection of topic names does so for those only.
+        """
         reader = self.reader
         wanted = None if topics is None else set(topics)
         connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
         if not connections:
             return
+        raw_topics = {c.topic for c in connections} if raw is True else set(raw or ())
         index = 0
         iterator = reader.messages(connections=connections, start=start_ns, stop=stop_ns)
         while True:
@@ -299,7 +304,7 @@ class BagReader:
             except Exception as err:  # noqa: BLE001 - as in open(): any failure of a damaged file
                 raise BagError(f'bag is truncated or corrupt after {index} messages: {err}') from err
             index += 1
-            if raw:
+            if conn.topic in raw_topics:
                 yield BagMessage(conn.topic, conn.msgtype, int(t_ns), bytes(data))
                 continue
             yield BagMessage(conn.topic, conn.msgtype, int(t_ns), self._decode(conn, bytes(data)))

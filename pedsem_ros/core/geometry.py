@@ -270,3 +270,37 @@ class Transform3D:
     def to_pose2d(self) -> Pose2D:
         """Projection onto the ground plane: position x, y and the yaw of the rotated x axis."""
         return Pose2D(self.translation[0], self.translation[1], float(quaternion_to_yaw(self.rotation)))
+
+
+_UPPER: dict[int, np.ndarray] = {}
+
+
+def _upper_triangle(n: int) -> np.ndarray:
+    """(n, n) boolean mask of i < j, cached for the small sizes that recur every scan."""
+    mask = _UPPER.get(n)
+    if mask is None:
+        mask = np.triu(np.ones((n, n), dtype=bool), 1)
+        if n <= 512:
+            _UPPER[n] = mask
+    return mask
+
+
+def close_pairs(xy: np.ndarray, radius: float, inclusive: bool = False,
+                allowed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs ``i < j`` of the points ``xy`` (n, 2) closer than ``radius`` (at most, if inclusive).
+
+    allowed: optional (n, n) boolean mask of the pairs that may be reported. Returns
+    (i, j, squared distance in the units of xy squared), ordered by i, then j. All-pairs: meant
+    for the few dozen objects of one scan.
+    """
+    x, y = xy[:, 0], xy[:, 1]
+    dx = x[:, None] - x[None, :]
+    dy = y[:, None] - y[None, :]
+    d2 = dx * dx + dy * dy
+    r2 = radius * radius
+    close = d2 <= r2 if inclusive else d2 < r2
+    close &= _upper_triangle(xy.shape[0])
+    if allowed is not None:
+        close &= allowed
+    i, j = close.nonzero()
+    return i, j, d2[i, j]

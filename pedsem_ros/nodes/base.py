@@ -154,6 +154,8 @@ class PedsemNode(Node):
         self._io_lock = threading.Lock()
         self.input_counts: collections.Counter[str] = collections.Counter()
         self.output_counts: collections.Counter[str] = collections.Counter()
+        #: Objects told of every counted message: ``published(topic)`` and ``processed(topic)``.
+        self.io_listeners: list[Any] = []
         self.subscribed_topics: list[str] = []
         self._reliable_inputs = bool(reliable_inputs)
         super().__init__(node_name, **kwargs)
@@ -216,6 +218,8 @@ class PedsemNode(Node):
             finally:
                 with self._io_lock:
                     self.input_counts[resolved] += 1
+                for listener in self.io_listeners:
+                    listener.processed(resolved)
 
         return super().create_subscription(msg_type, topic, counted, qos_profile, **kwargs)
 
@@ -231,6 +235,8 @@ class PedsemNode(Node):
         def counted_publish(msg: Any) -> None:
             with self._io_lock:
                 self.output_counts[resolved] += 1
+            for listener in self.io_listeners:
+                listener.published(resolved)
             publish(msg)
 
         publisher.publish = counted_publish

@@ -21,7 +21,7 @@ from pedsem_ros import topics
 from pedsem_ros.conversions import markers
 from pedsem_ros.conversions.encoding import EncodingError, decode_detections, encode_tracks
 from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
-from pedsem_ros.core.geometry import Pose2D, quaternion_to_yaw
+from pedsem_ros.core.geometry import Pose2D, wrap_angle
 from pedsem_ros.core.pose_buffer import ExtrapolationError, PoseBufferError
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
@@ -52,11 +52,13 @@ def odometry_pose(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[floa
         raise OdometryMessageError('wrong_frame', f'odometry is {msg.header.frame_id!r} -> {msg.child_frame_id!r}, '
                                                   f'expected {odom_frame!r} -> {base_frame!r}')
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    quat = np.array([q.x, q.y, q.z, q.w])
-    norm = float(np.linalg.norm(quat))
+    # Scalar arithmetic: this runs for every odometry message (50 Hz and more).
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
     if not (math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(norm) and norm > 1e-6):
         raise OdometryMessageError('bad_odometry', 'odometry pose is not finite or its quaternion is zero')
-    return time_msg_to_sec(msg.header.stamp), Pose2D(p.x, p.y, float(quaternion_to_yaw(quat / norm)))
+    x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return time_msg_to_sec(msg.header.stamp), Pose2D(p.x, p.y, wrap_angle(yaw))
 
 
 def _positive(value: Any) -> str | None:

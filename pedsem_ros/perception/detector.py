@@ -22,7 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
-from pedsem_ros.core.geometry import Transform3D
+from pedsem_ros.core.geometry import Transform3D, close_pairs
 from pedsem_ros.perception.camera_verification import (CameraError, CameraModel, HogVerifier, NearestImageMatcher,
                                                        OutOfOrderError, fuse_confidence)
 from pedsem_ros.perception.features import (CLUSTER_FEATURE_NAMES, GROUP_FEATURE_NAMES, cluster_features,
@@ -73,16 +73,16 @@ def non_maximum_suppression(xy: np.ndarray, score: np.ndarray, radius: float) ->
     order = np.argsort(-score, kind='stable')
     if n <= 1 or radius <= 0.0:
         return order
-    p = xy[order]
-    dx = p[:, None, 0] - p[None, :, 0]
-    dy = p[:, None, 1] - p[None, :, 1]
-    close = np.triu(dx * dx + dy * dy < radius * radius, 1)
-    conflicted = np.flatnonzero(close.any(axis=1))
-    suppressed = np.zeros(n, dtype=bool)
-    for i in conflicted:  # only hypotheses with a neighbour: a handful per scan
+    first, second, _ = close_pairs(xy[order], radius)
+    if first.size == 0:
+        return order
+    # Pairs come ordered by the better hypothesis (i < j in score order): when the pairs of i are
+    # reached, every pair that could suppress i has been seen, so one pass is the greedy result.
+    suppressed = [False] * n
+    for i, j in zip(first.tolist(), second.tolist()):
         if not suppressed[i]:
-            suppressed |= close[i]
-    return order[~suppressed]
+            suppressed[j] = True
+    return order[~np.array(suppressed)]
 
 
 def _feature_columns(model: TreeEnsembleClassifier, names: Sequence[str]) -> np.ndarray:
@@ -137,7 +137,9 @@ class LaserPersonDetector:
         Returns (those clusters as a Segmentation, their features, centroids (K', 2) m, leg probabilities).
         Wider clusters are dropped before any feature is computed.
         """
-        sub = seg.subset(seg.widths() <= self.params.max_cluster_width)
+        return self._classify(seg.subset(seg.widths() <= self.params.max_cluster_width))
+
+    def _classify(self, sub: Segmentation) -> tuple[Segmentation, np.ndarray, np.ndarray, np.ndarray]:
         feats, centroids = cluster_features_and_centroids(sub)
         prob = self.model.predict_proba(feats[:, self._columns]) if sub.n_clusters else np.zeros(0)
         return sub, feats, centroids, prob
@@ -145,16 +147,21 @@ class LaserPersonDetector:
     def detect(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
                range_min: float, range_max: float) -> Hypotheses:
         """Person hypotheses of one scan (ranges m, angles rad; NaN/inf/0/max-range returns ignored)."""
-        seg = segment_scan(ranges, angle_min, angle_increment, range_min, range_max, self.params.segmentation)
-        return self.detect_segmentation(seg)
+        seg = segment_scan(ranges, angle_min, angle_increment, range_min, range_max, self.params.segmentation,
+                           max_width=self.params.max_cluster_width)
+        return self._hypotheses(seg)
 
     def detect_segmentation(self, seg: Segmentation) -> Hypotheses:
         """Person hypotheses from an existing single-layer segmentation."""
-        if seg.n_clusters == 0:
+        return self._hypotheses(seg.subset(seg.widths() <= self.params.max_cluster_width))
+
+    def _hypotheses(self, narrow: Segmentation) -> Hypotheses:
+        """Hypotheses from the clusters of ``narrow`` (none wider than max_cluster_width)."""
+        if narrow.n_clusters == 0:
             return Hypotheses.empty()
         p = self.params
-        sub, feats, centroids, prob = self.leg_probabilities(seg)
-        cand = np.flatnonzero(prob >= max(p.min_leg_probability, 1e-12))
+        sub, feats, centroids, prob = self._classify(narrow)
+        cand = (prob >= max(p.min_leg_probability, 1e-12)).nonzero()[0]
         if cand.size == 0:
             return Hypotheses.empty()
         c = centroids[cand]
@@ -163,14 +170,11 @@ class LaserPersonDetector:
         npts = sub.counts[cand]
         xy, score, wid, cnt = c, p.single_leg_weight * pc, width, npts
         if cand.size > 1:
-            dx = c[:, None, 0] - c[None, :, 0]
-            dy = c[:, None, 1] - c[None, :, 1]
-            d2 = dx * dx + dy * dy
-            i, j = np.nonzero(np.triu(d2 <= p.max_leg_separation ** 2, 1))
+            i, j, d2 = close_pairs(c, p.max_leg_separation, inclusive=True)
             if i.size:
                 xy = np.concatenate((c, 0.5 * (c[i] + c[j])))
                 score = np.concatenate((score, np.sqrt(pc[i] * pc[j])))
-                wid = np.concatenate((width, np.sqrt(d2[i, j]) + 0.5 * (width[i] + width[j])))
+                wid = np.concatenate((width, np.sqrt(d2) + 0.5 * (width[i] + width[j])))
                 cnt = np.concatenate((npts, npts[i] + npts[j]))
         keep = non_maximum_suppression(xy, score, p.nms_radius)
         keep = keep[score[keep] >= p.min_score]

@@ -71,97 +71,107 @@ def cluster_features(seg: Segmentation) -> np.ndarray:
 def cluster_features_and_centroids(seg: Segmentation) -> tuple[np.ndarray, np.ndarray]:
     """(features (K, len(CLUSTER_FEATURE_NAMES)), centroids (K, 2) m in the sensor frame)."""
     k = seg.n_clusters
-    out = np.empty((k, len(CLUSTER_FEATURE_NAMES)))
     if k == 0:
-        return out, np.zeros((0, 2))
+        return np.empty((0, len(CLUSTER_FEATURE_NAMES))), np.zeros((0, 2))
+    # This runs for every scan: per-point quantities go into the rows of one array, summed per
+    # cluster by a single reduceat; per-cluster arithmetic is on (K,) arrays.
     starts, counts = seg.starts, seg.counts
     n = counts.astype(np.float64)
     ends = starts + counts - 1
-    labels = np.repeat(np.arange(k), counts)
     xy = seg.xy
     m = xy.shape[0]
+    x, y = xy.T.copy()
 
     centroid = np.add.reduceat(xy, starts, axis=0) / n[:, None]
-    d = xy - centroid[labels]
-    dx, dy = d[:, 0], d[:, 1]
-    w = dx * dx + dy * dy
+    cen_x, cen_y = centroid.T
+    dx = x - np.repeat(cen_x, counts)
+    dy = y - np.repeat(cen_y, counts)
+    per_point = np.empty((8, m))
+    np.multiply(dx, dx, out=per_point[0])
+    np.multiply(dy, dy, out=per_point[1])
+    np.multiply(dx, dy, out=per_point[2])
+    w = per_point[0] + per_point[1]
+    np.multiply(dx, w, out=per_point[3])
+    np.multiply(dy, w, out=per_point[4])
     # Consecutive steps inside a cluster (0 across a cluster boundary), and turning angles.
-    a = np.diff(xy, axis=0)
-    step = np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1])
+    ax = x[1:] - x[:-1]
+    ay = y[1:] - y[:-1]
     inner = np.ones(m, dtype=bool)
     inner[ends] = False
-    step_in = np.zeros(m)
-    step_in[:-1] = np.where(inner[:-1], step, 0.0)
-    turn_in = np.zeros(m)
+    step_in = per_point[5]
+    step_in[-1] = 0.0
+    np.multiply(np.sqrt(ax * ax + ay * ay), inner[:-1], out=step_in[:-1])
+    np.multiply(step_in, step_in, out=per_point[6])
+    turn_in = per_point[7]
+    turn_in[-2:] = 0.0
     if m >= 3:
-        cross = a[:-1, 0] * a[1:, 1] - a[:-1, 1] * a[1:, 0]
-        dot = a[:-1, 0] * a[1:, 0] + a[:-1, 1] * a[1:, 1]
+        cross = ax[:-1] * ay[1:] - ay[:-1] * ax[1:]
+        dot = ax[:-1] * ax[1:] + ay[:-1] * ay[1:]
         # turn at point i+1 uses steps i and i+1, both inside the cluster
-        turn_in[:-2] = np.where(inner[:-2] & inner[1:-1], np.abs(np.arctan2(cross, dot)), 0.0)
-    sums = np.add.reduceat(np.column_stack((dx * dx, dy * dy, dx * dy, dx * w, dy * w,
-                                            step_in, step_in * step_in, turn_in)), starts, axis=0)
-    sxx, syy, sxy = sums[:, 0] / n, sums[:, 1] / n, sums[:, 2] / n
-    m_uw, m_vw = sums[:, 3] / n, sums[:, 4] / n
-    step_sum, step_sq, turn_sum = sums[:, 5], sums[:, 6], sums[:, 7]
+        np.multiply(np.abs(np.arctan2(cross, dot)), inner[:-2] & inner[1:-1], out=turn_in[:-2])
+    sums = np.add.reduceat(per_point, starts, axis=1)
+    sxx, syy, sxy, m_uw, m_vw = sums[:5] / n
+    step_sum, step_sq, turn_sum = sums[5], sums[6], sums[7]
+    # Features are written into the rows of `feat` (one row per feature, contiguous).
+    feat = np.empty((len(CLUSTER_FEATURE_NAMES), k))
+    (f_n, f_width, f_std, f_line, f_elong, f_radius, f_cres, f_blen, f_breg, f_turn, f_sag, f_range,
+     f_jnear, f_jfar) = feat
+    f_n[:] = n
 
     # Eigenvalues of the 2x2 scatter [[sxx, sxy], [sxy, syy]].
-    half_trace = 0.5 * (sxx + syy)
-    disc = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+    scale = sxx + syy
+    half_trace = 0.5 * scale
+    half_diff = 0.5 * (sxx - syy)
+    disc = np.sqrt(half_diff * half_diff + sxy * sxy)
     lam_major = half_trace + disc
     lam_minor = np.maximum(half_trace - disc, 0.0)
-    line_residual = np.sqrt(lam_minor)
-    elongation = np.sqrt(np.divide(lam_minor, lam_major, out=np.zeros(k), where=lam_major > 1e-18))
+    np.sqrt(lam_minor, out=f_line)
+    f_elong[:] = 0.0
+    np.divide(lam_minor, lam_major, out=f_elong, where=lam_major > 1e-18)
+    np.sqrt(f_elong, out=f_elong)
 
     # Kasa circle fit in centred coordinates: minimise sum (u^2 + v^2 + D u + E v + F)^2.
     # Centred sums of u, v vanish, so F = -mean(w) and [[sxx, sxy], [sxy, syy]] [D, E] = -[m_uw, m_vw].
     det = sxx * syy - sxy * sxy
-    scale = sxx + syy
     well_posed = (det > 1e-6 * scale * scale) & (counts >= 3) & (scale > 0.0)
-    inv_det = np.divide(1.0, det, out=np.zeros(k), where=well_posed)
-    cx = 0.5 * (syy * m_uw - sxy * m_vw) * inv_det
-    cy = 0.5 * (sxx * m_vw - sxy * m_uw) * inv_det
+    inv_det = np.divide(0.5, det, out=np.zeros(k), where=well_posed)
+    cx = (syy * m_uw - sxy * m_vw) * inv_det
+    cy = (sxx * m_vw - sxy * m_uw) * inv_det
     radius = np.sqrt(cx * cx + cy * cy + scale)
-    ex, ey = dx - cx[labels], dy - cy[labels]
-    resid = np.sqrt(ex * ex + ey * ey) - radius[labels]
+    ex = dx - np.repeat(cx, counts)
+    ey = dy - np.repeat(cy, counts)
+    resid = np.sqrt(ex * ex + ey * ey) - np.repeat(radius, counts)
     circle_residual = np.sqrt(np.add.reduceat(resid * resid, starts) / n)
-    radius = np.where(well_posed, np.minimum(radius, RADIUS_CLIP), RADIUS_CLIP)
-    circle_residual = np.where(well_posed, circle_residual, line_residual)
+    f_radius[:] = np.where(well_posed, np.minimum(radius, RADIUS_CLIP), RADIUS_CLIP)
+    f_cres[:] = np.where(well_posed, circle_residual, f_line)
 
-    n_steps = n - 1.0
-    mean_step = np.divide(step_sum, n_steps, out=np.zeros(k), where=n_steps > 0)
-    var_step = np.divide(step_sq, n_steps, out=np.zeros(k), where=n_steps > 0) - mean_step * mean_step
-    n_turns = n - 2.0
-    mean_turn = np.divide(turn_sum, n_turns, out=np.zeros(k), where=n_turns > 0)
+    # Clusters have at least one point, so n - 1 >= 0; one-point clusters get 0 from 0 / 1.
+    inv_steps = 1.0 / np.maximum(n - 1.0, 1.0)
+    mean_step = step_sum * inv_steps
+    var_step = step_sq * inv_steps - mean_step * mean_step
+    f_blen[:] = step_sum
+    np.sqrt(np.maximum(var_step, 0.0), out=f_breg)
+    np.divide(turn_sum, np.maximum(n - 2.0, 1.0), out=f_turn)
 
-    first, last = xy[starts], xy[ends]
-    chord = last - first
-    width = np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1])
+    fx, fy = x[starts], y[starts]
+    chord_x = x[ends] - fx
+    chord_y = y[ends] - fy
+    np.sqrt(chord_x * chord_x + chord_y * chord_y, out=f_width)
     # Signed distance of the centroid from the chord, positive on the sensor's side
     # (the sensor is at the origin): cross products with the chord direction.
-    side = chord[:, 0] * (centroid[:, 1] - first[:, 1]) - chord[:, 1] * (centroid[:, 0] - first[:, 0])
-    sensor_side = chord[:, 0] * (-first[:, 1]) - chord[:, 1] * (-first[:, 0])
-    sagitta = np.divide(side * np.where(sensor_side < 0.0, -1.0, 1.0), width, out=np.zeros(k),
-                        where=width > 1e-9)
+    side = chord_x * (cen_y - fy) - chord_y * (cen_x - fx)
+    sensor_side = chord_y * fx - chord_x * fy
+    f_sag[:] = 0.0
+    np.divide(np.where(sensor_side < 0.0, -side, side), f_width, out=f_sag, where=f_width > 1e-9)
+    np.sqrt(scale, out=f_std)
+    np.sqrt(cen_x * cen_x + cen_y * cen_y, out=f_range)
 
-    r_first = seg.ranges[starts]
-    r_last = seg.ranges[ends]
-    jump_prev = np.minimum(seg.prev_range - r_first, JUMP_CLIP)  # inf (no neighbour) -> JUMP_CLIP
-    jump_next = np.minimum(seg.next_range - r_last, JUMP_CLIP)
-
-    out[:, 0] = n
-    out[:, 1] = width
-    out[:, 2] = np.sqrt(sxx + syy)
-    out[:, 3] = line_residual
-    out[:, 4] = elongation
-    out[:, 5] = radius
-    out[:, 6] = circle_residual
-    out[:, 7] = step_sum
-    out[:, 8] = np.sqrt(np.maximum(var_step, 0.0))
-    out[:, 9] = mean_turn
-    out[:, 10] = sagitta
-    out[:, 11] = np.sqrt(centroid[:, 0] * centroid[:, 0] + centroid[:, 1] * centroid[:, 1])
-    out[:, 12] = np.maximum(np.minimum(jump_prev, jump_next), -JUMP_CLIP)
-    out[:, 13] = np.maximum(np.maximum(jump_prev, jump_next), -JUMP_CLIP)
+    # Range jumps to the neighbours; inf (no neighbour) -> JUMP_CLIP.
+    jump_prev = np.minimum(seg.prev_range - seg.ranges[starts], JUMP_CLIP)
+    jump_next = np.minimum(seg.next_range - seg.ranges[ends], JUMP_CLIP)
+    np.maximum(np.minimum(jump_prev, jump_next), -JUMP_CLIP, out=f_jnear)
+    np.maximum(np.maximum(jump_prev, jump_next), -JUMP_CLIP, out=f_jfar)
+    out = feat.T
     return out, centroid
 
 

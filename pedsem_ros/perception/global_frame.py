@@ -184,7 +184,8 @@ class GlobalFrameTransformer:
         self._last_fix_input: Optional[float] = None
         self.now_: float = -math.inf
         # track id -> (epoch, last map row (status 1 or 0), stamp)
-        self._track_last: dict[int, tuple[int, np.ndarray, float]] = {}
+        # Oldest release first (releases come in stamp order), so forgetting pops from the front.
+        self._track_last: collections.OrderedDict[int, tuple[int, np.ndarray, float]] = collections.OrderedDict()
         #: counters: dropped_<reason>, jumps, released, released_stale (dead-reckoned), splits ...
         self.counts: collections.Counter = collections.Counter()
 
@@ -373,6 +374,7 @@ class GlobalFrameTransformer:
                 self._track_last.pop(tid, None)
             else:
                 self._track_last[tid] = (fix.epoch, rows[i].copy(), held.stamp)
+                self._track_last.move_to_end(tid)
         if split_rows:
             out.append(Released(held.stamp, np.array(split_rows, dtype=rows.dtype), 'split', fix.epoch,
                                 held.stamp - fix.stamp))
@@ -384,8 +386,9 @@ class GlobalFrameTransformer:
         if self._last_released is None:
             return
         horizon = self._last_released - self.track_memory
-        for tid in [k for k, v in self._track_last.items() if v[2] < horizon]:
-            del self._track_last[tid]
+        remembered = self._track_last
+        while remembered and next(iter(remembered.values()))[2] < horizon:
+            remembered.popitem(last=False)
 
     @property
     def pending(self) -> int:

@@ -229,13 +229,17 @@ class TreeEnsembleClassifier:
         n = x.shape[0]
         if n == 0:
             return np.zeros(0)
-        x = x.astype(np.float32).astype(np.float64)  # scikit-learn compares in float32
-        # Every split of every tree at once: (N, trees * inner nodes) booleans "goes right".
-        right = (x[:, self._heap_feature] > self._heap_threshold).ravel()
-        row = (np.arange(n, dtype=np.int64) * self._heap_feature.size)[:, None] + self._inner_offset
+        x = x.astype(np.float32).astype(np.float64).ravel()  # scikit-learn compares in float32
+        # Walk every tree at once, one level per step: h (N, trees) is the heap index of the
+        # current node of each (sample, tree); only the splits on the path are evaluated.
+        row = (np.arange(n, dtype=np.int64) * self.n_features)[:, None]
         h = np.zeros((n, self.n_trees), dtype=np.int64)
         for _ in range(self.max_depth):
-            h = 2 * h + 1 + right[row + h]
+            node = self._inner_offset + h
+            goes_right = x[row + self._heap_feature[node]] > self._heap_threshold[node]
+            h *= 2
+            h += 1
+            h += goes_right
         leaf_values = self._heap_value[self._leaf_offset + h]
         return self.init_raw + self.learning_rate * leaf_values.sum(axis=1)
 

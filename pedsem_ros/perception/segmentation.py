@@ -22,8 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+from pedsem_ros.core.geometry import close_pairs
 
 
 class ScanError(ValueError):
@@ -181,24 +181,38 @@ def segment_ordered_points(xy: np.ndarray, beam: np.ndarray, layer: np.ndarray,
 
 def _segment(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, layer: np.ndarray | None, z: np.ndarray | None,
              src: np.ndarray, params: SegmentationParams, wrap_layers: bool,
-             same_layer: np.ndarray | None) -> Segmentation:
-    """Segmentation of checked, sorted, finite points (layer None: a single layer)."""
+             same_layer: np.ndarray | None, max_width: float = np.inf) -> Segmentation:
+    """Segmentation of checked, sorted, finite points (layer None: a single layer, z None: all 0).
+
+    max_width: clusters whose first and last returns are farther apart than this (m) are
+    dropped as well (the leg detector never classifies them); their returns still count as
+    the neighbours of the clusters next to them.
+    """
     n = xy.shape[0]
     if n == 0:
         return _empty_segmentation()
-    if layer is None:
-        layer = np.zeros(n, dtype=np.int64)
-        same_layer = np.ones(n - 1, dtype=bool)
-    if z is None:
-        z = np.zeros(n)
-    delta = np.diff(xy, axis=0)
-    step = np.sqrt(delta[:, 0] * delta[:, 0] + delta[:, 1] * delta[:, 1])
-    gap = np.diff(beam)
-    threshold = params.jump_distance + params.jump_distance_per_m * np.minimum(ranges[1:], ranges[:-1])
-    joined = same_layer & (gap <= params.max_beam_gap) & (step <= threshold)
-    new_cluster = np.concatenate(([True], ~joined))
+    # This runs for every scan of every sensor: few, whole-array operations.
+    x, y = xy[:, 0], xy[:, 1]
+    dx = x[1:] - x[:-1]
+    dy = y[1:] - y[:-1]
+    step = np.sqrt(dx * dx + dy * dy)
+    if params.jump_distance_per_m > 0.0:
+        threshold = params.jump_distance + params.jump_distance_per_m * np.minimum(ranges[1:], ranges[:-1])
+    else:
+        threshold = params.jump_distance
+    joined = (beam[1:] - beam[:-1] <= params.max_beam_gap) & (step <= threshold)
+    if layer is not None:
+        joined &= same_layer
+    new_cluster = np.empty(n, dtype=bool)
+    new_cluster[0] = True
+    np.logical_not(joined, out=new_cluster[1:])
 
     if wrap_layers:
+        if layer is None:
+            layer = np.zeros(n, dtype=np.int64)
+            same_layer = np.ones(n - 1, dtype=bool)
+        if z is None:
+            z = np.zeros(n)
         # A full-turn layer whose last and first points join: rotate that layer so it starts at
         # its first break, which puts the cluster spanning the seam into one contiguous run.
         order = np.arange(n)
@@ -222,35 +236,50 @@ def _segment(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, layer: np.nda
             xy, z, ranges, beam, layer, src = (xy[order], z[order], ranges[order], beam[order], layer[order],
                                                src[order])
 
-    starts = np.flatnonzero(new_cluster)
-    counts = np.diff(np.concatenate((starts, [n])))
+    starts = new_cluster.nonzero()[0]
+    ends = np.empty_like(starts)
+    ends[:-1] = starts[1:] - 1
+    ends[-1] = n - 1
+    counts = ends - starts + 1
 
     # Range of the valid neighbour just outside each cluster (same layer, within max_beam_gap).
-    ends = starts + counts - 1
-    prev_idx = starts - 1
-    next_idx = ends + 1
-    has_prev = prev_idx >= 0
-    has_next = next_idx < n
-    pi = np.clip(prev_idx, 0, n - 1)
-    ni = np.clip(next_idx, 0, n - 1)
-    has_prev &= (layer[pi] == layer[starts]) & (np.abs(beam[starts] - beam[pi]) <= params.max_beam_gap)
-    has_next &= (layer[ni] == layer[ends]) & (np.abs(beam[ni] - beam[ends]) <= params.max_beam_gap)
+    # The first cluster has no predecessor and the last no successor: their indices wrap to a
+    # point of the same cluster, and the flags below say "none".
+    pi = starts - 1
+    ni = ends + 1
+    ni[-1] = 0
+    has_prev = np.abs(beam[starts] - beam[pi]) <= params.max_beam_gap
+    has_next = np.abs(beam[ni] - beam[ends]) <= params.max_beam_gap
+    has_prev[0] = False
+    has_next[-1] = False
+    if layer is not None:
+        has_prev &= layer[pi] == layer[starts]
+        has_next &= layer[ni] == layer[ends]
     prev_range = np.where(has_prev, ranges[pi], np.inf)
     next_range = np.where(has_next, ranges[ni], np.inf)
 
     keep = counts >= params.min_points
     if params.max_points > 0:
         keep &= counts <= params.max_points
-    if not np.all(keep):
+    if max_width < np.inf:
+        cx = x[ends] - x[starts]
+        cy = y[ends] - y[starts]
+        keep &= np.sqrt(cx * cx + cy * cy) <= max_width
+    if not keep.all():
         point_keep = np.repeat(keep, counts)
-        xy, z, ranges, beam, layer, src = (xy[point_keep], z[point_keep], ranges[point_keep],
-                                           beam[point_keep], layer[point_keep], src[point_keep])
+        xy, ranges, beam, src = xy[point_keep], ranges[point_keep], beam[point_keep], src[point_keep]
+        if layer is not None:
+            layer = layer[point_keep]
+        if z is not None:
+            z = z[point_keep]
         counts = counts[keep]
-        starts = np.concatenate(([0], np.cumsum(counts)[:-1])) if counts.size else counts.copy()
+        starts = np.zeros_like(counts)
+        np.cumsum(counts[:-1], out=starts[1:])
         prev_range, next_range = prev_range[keep], next_range[keep]
-    return Segmentation(xy=xy, z=z, ranges=ranges, beam=beam, layer=layer, starts=starts.astype(np.int64),
-                        counts=counts.astype(np.int64), prev_range=prev_range, next_range=next_range,
-                        source_index=src)
+    m = xy.shape[0]
+    return Segmentation(xy=xy, z=np.zeros(m) if z is None else z, ranges=ranges, beam=beam,
+                        layer=np.zeros(m, dtype=np.int64) if layer is None else layer, starts=starts,
+                        counts=counts, prev_range=prev_range, next_range=next_range, source_index=src)
 
 
 _TINY = float(np.finfo(np.float64).tiny)
@@ -277,8 +306,10 @@ def scan_angles(n_beams: int, angle_min: float, angle_increment: float) -> np.nd
 
 def segment_scan(ranges: np.ndarray, angle_min: float, angle_increment: float,
                  range_min: float, range_max: float,
-                 params: SegmentationParams = SegmentationParams()) -> Segmentation:
+                 params: SegmentationParams = SegmentationParams(), max_width: float = np.inf) -> Segmentation:
     """Segment one LaserScan (ranges in m, angles in rad, laser frame).
+
+    max_width: also drop clusters wider than this (first-to-last return, m).
 
     Raises ScanError on a bad geometry (non-finite angles, zero increment, empty range interval).
     NaN, inf, zero and out-of-interval returns are dropped, never raised on.
@@ -294,7 +325,7 @@ def segment_scan(ranges: np.ndarray, angle_min: float, angle_increment: float,
     # NaN fails both comparisons; +-inf, zero and max-range returns fail one (range_max is finite).
     with np.errstate(invalid='ignore'):
         valid = (ranges >= max(float(range_min), _TINY)) & (ranges < range_max)
-    beam = np.flatnonzero(valid)
+    beam = valid.nonzero()[0]
     r = ranges[beam]
     cos_a, sin_a = _beam_directions(n_beams, float(angle_min), float(angle_increment))
     xy = np.empty((beam.shape[0], 2))
@@ -307,7 +338,7 @@ def segment_scan(ranges: np.ndarray, angle_min: float, angle_increment: float,
         xy = xy[::-1]
         r = r[::-1]
     full_turn = abs(angle_increment) * n_beams >= 2.0 * np.pi - 1.5 * abs(angle_increment)
-    return _segment(xy, r, beam, None, None, source, params, full_turn, None)
+    return _segment(xy, r, beam, None, None, source, params, full_turn, None, max_width)
 
 
 def segment_layered_points(points_xyz: np.ndarray, layer: np.ndarray, angle_increment: float,
@@ -324,38 +355,63 @@ def segment_layered_points(points_xyz: np.ndarray, layer: np.ndarray, angle_incr
         raise ScanError('points must be (M, 3) with a layer index of shape (M,)')
     if not (np.isfinite(angle_increment) and angle_increment > 0.0):
         raise ScanError(f'angle_increment must be > 0, got {angle_increment}')
+    x, y = pts[:, 0], pts[:, 1]
     with np.errstate(invalid='ignore'):
-        planar = np.sqrt(pts[:, 0] ** 2 + pts[:, 1] ** 2)
-        finite = np.all(np.isfinite(pts), axis=1) & (planar > 0.0)
-    src = np.flatnonzero(finite)
-    pts, layer, planar = pts[src], layer[src].astype(np.int64), planar[src]
+        planar = np.sqrt(x * x + y * y)
+        finite = np.isfinite(pts).all(axis=1) & (planar > 0.0)
+    if finite.all():
+        src = np.arange(pts.shape[0])
+        layer = layer.astype(np.int64)
+    else:
+        src = finite.nonzero()[0]
+        pts, layer, planar = pts[src], layer[src].astype(np.int64), planar[src]
+        x, y = pts[:, 0], pts[:, 1]
     if pts.shape[0] == 0:
         return _empty_segmentation()
-    azimuth = np.arctan2(pts[:, 1], pts[:, 0])
+    azimuth = np.arctan2(y, x)
     beam = np.rint((azimuth - azimuth.min()) / angle_increment).astype(np.int64)
-    order = np.lexsort((planar, beam, layer))
-    pts, layer, beam, src = pts[order], layer[order], beam[order], src[order]
-    # Two returns in the same beam bin of one layer (duplicates, multi-echo): keep the nearest.
-    first = np.concatenate(([True], (layer[1:] != layer[:-1]) | (beam[1:] != beam[:-1])))
-    pts, layer, beam, src = pts[first], layer[first], beam[first], src[first]
-    return segment_ordered_points(pts[:, :2], beam, layer, params, z=pts[:, 2], source_index=src)
+    # (layer, beam) as one integer, lexicographic: 0 <= beam < n_bins.
+    key = layer * (int(beam.max()) + 1) + beam
+    if not (key[1:] > key[:-1]).all():
+        # Not already in scan order (drivers usually publish it), or two returns share a beam bin
+        # of one layer (duplicates, multi-echo): sort, and keep the nearest return of each bin.
+        order = np.lexsort((planar, key))
+        key = key[order]
+        first = np.empty(key.shape[0], dtype=bool)
+        first[0] = True
+        np.not_equal(key[1:], key[:-1], out=first[1:])
+        order = order[first]
+        pts, layer, beam, src, planar = pts[order], layer[order], beam[order], src[order], planar[order]
+    same_layer = layer[1:] == layer[:-1]
+    return _segment(pts[:, :2], planar, beam, layer, pts[:, 2], src, params, False, same_layer)
 
 
 def merge_layers(seg: Segmentation, merge_distance: float) -> tuple[np.ndarray, int]:
     """Group per-layer clusters whose centroids are within merge_distance (m) in the ground plane.
 
     Only clusters of *different* layers are linked; linking is transitive (connected components).
-    Returns (group index of every cluster, number of groups).
+    Returns (group index of every cluster, number of groups); groups are numbered in the order
+    of their first cluster.
     """
     k = seg.n_clusters
     if k == 0:
         return np.zeros(0, dtype=np.int64), 0
-    c = seg.centroids()
     lay = seg.cluster_layers()
-    dx = c[:, None, 0] - c[None, :, 0]
-    dy = c[:, None, 1] - c[None, :, 1]
-    link = (dx * dx + dy * dy <= merge_distance * merge_distance) & (lay[:, None] != lay[None, :])
-    i, j = np.nonzero(link)
-    graph = coo_matrix((np.ones(i.size, dtype=np.int8), (i, j)), shape=(k, k))
-    n_groups, group = connected_components(graph, directed=False)
-    return group.astype(np.int64), int(n_groups)
+    first, second, _ = close_pairs(seg.centroids(), merge_distance, inclusive=True,
+                                   allowed=lay[:, None] != lay[None, :])
+    # Union-find over the links (a few dozen per cloud); every root is its component's smallest index.
+    parent = list(range(k))
+
+    def root(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b in zip(first.tolist(), second.tolist()):
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    labels: dict[int, int] = {}
+    group = [labels.setdefault(root(a), len(labels)) for a in range(k)]
+    return np.array(group, dtype=np.int64), len(labels)

@@ -16,6 +16,7 @@ explicitly at the end.
 from __future__ import annotations
 
 import collections
+import threading
 import time
 from typing import Iterable
 
@@ -31,7 +32,13 @@ class ReplayStall(RuntimeError):
 
 
 class Quiescence:
-    """Tracks published-vs-processed counts over a set of nodes."""
+    """Tracks published-vs-processed counts over a set of nodes.
+
+    It listens to the nodes' message accounting (:attr:`PedsemNode.io_listeners`) and keeps,
+    per topic, the deliveries still outstanding and the number of topics with any: deciding
+    whether the graph is quiescent costs O(1), however many nodes and topics there are.
+    :meth:`close` stops listening.
+    """
 
     def __init__(self, nodes: Iterable[PedsemNode], ignore_topics: Iterable[str] = ()) -> None:
         self.nodes = [n for n in nodes if isinstance(n, PedsemNode)]
@@ -40,9 +47,45 @@ class Quiescence:
         # Subscriptions are made in the nodes' constructors: count them once, per topic.
         self._subscribers: dict[str, int] = collections.Counter(
             t for n in self.nodes for t in n.subscribed_topics if t not in self.ignore_topics)
+        self._lock = threading.Lock()
+        with self._lock:
+            for node in self.nodes:
+                node.io_listeners.append(self)
+            # Deliveries outstanding per topic (negative: more processed than this graph published).
+            self._outstanding = {t: exp - got for t, (exp, got) in self._counts().items()}
+            self._busy_topics = sum(1 for v in self._outstanding.values() if v > 0)
 
-    def missing(self) -> dict[str, tuple[int, int]]:
-        """``{topic: (expected, processed)}`` for every topic that still has messages in flight."""
+    def close(self) -> None:
+        """Stop listening to the nodes."""
+        for node in self.nodes:
+            if self in node.io_listeners:
+                node.io_listeners.remove(self)
+
+    # Called by the nodes, from whichever thread publishes or runs the callback.
+    def published(self, topic: str) -> None:
+        subscribers = self._subscribers.get(topic)
+        if subscribers:
+            with self._lock:
+                before = self._outstanding[topic]
+                self._outstanding[topic] = before + subscribers
+                if before <= 0 < before + subscribers:
+                    self._busy_topics += 1
+
+    def processed(self, topic: str) -> None:
+        if topic in self._subscribers:
+            with self._lock:
+                before = self._outstanding[topic]
+                self._outstanding[topic] = before - 1
+                if before == 1:
+                    self._busy_topics -= 1
+
+    @property
+    def quiescent(self) -> bool:
+        """Whether every published message has been processed by every subscription."""
+        return self._busy_topics == 0
+
+    def _counts(self) -> dict[str, tuple[int, int]]:
+        """``{topic: (expected, processed)}`` from the nodes' counters."""
         inputs: dict[str, int] = dict.fromkeys(self._subscribers, 0)
         outputs: dict[str, int] = dict.fromkeys(self._subscribers, 0)
         for node in self.nodes:
@@ -53,25 +96,20 @@ class Quiescence:
             for topic, count in node_outputs.items():
                 if topic in outputs:
                     outputs[topic] += count
-        out = {}
-        for topic, subscribers in self._subscribers.items():
-            expected = outputs[topic] * subscribers
-            if inputs[topic] < expected:
-                out[topic] = (expected, inputs[topic])
-        return out
+        return {t: (outputs[t] * k, inputs[t]) for t, k in self._subscribers.items()}
+
+    def missing(self) -> dict[str, tuple[int, int]]:
+        """``{topic: (expected, processed)}`` for every topic that still has messages in flight."""
+        return {t: (exp, got) for t, (exp, got) in self._counts().items() if got < exp}
 
     def wait(self, executor: Executor, timeout: float = 60.0, step: float = 0.002) -> None:
         """Spin ``executor`` until nothing is in flight; :class:`ReplayStall` after ``timeout`` s."""
-        deadline = None
-        while True:
-            pending = self.missing()
-            if not pending:
-                return
-            now = time.monotonic()
-            if deadline is None:
-                deadline = now + timeout
-            elif now > deadline:
-                detail = ', '.join(f'{t}: {got}/{exp}' for t, (exp, got) in sorted(pending.items()))
+        if self._busy_topics == 0:
+            return
+        deadline = time.monotonic() + timeout
+        while self._busy_topics:
+            if time.monotonic() > deadline:
+                detail = ', '.join(f'{t}: {got}/{exp}' for t, (exp, got) in sorted(self.missing().items()))
                 raise ReplayStall(f'the node graph stopped processing messages for {timeout:.0f} s '
                                   f'(processed/expected: {detail})')
             executor.spin_once(timeout_sec=step)

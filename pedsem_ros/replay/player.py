@@ -43,7 +43,11 @@ class BagPlayerNode(PedsemNode):
         return publisher
 
     def publish(self, topic: str, msg: Any) -> None:
-        self.publisher_for(topic, type(msg)).publish(msg)
+        """Publish a message object, or its CDR bytes on a topic made by :meth:`publisher_for`."""
+        if isinstance(msg, bytes):
+            self._topic_publishers[self.resolve_topic_name(topic)].publish(msg)
+        else:
+            self.publisher_for(topic, type(msg)).publish(msg)
 
     def publish_clock(self, t_ns: int) -> None:
         """Advance simulated time to ``t_ns`` (never backwards)."""

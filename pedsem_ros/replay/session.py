@@ -242,6 +242,7 @@ class ReplaySession:
             finish_started = time.monotonic()
             self.phase = 'learn_and_map'
             result = self._finish(executor, quiescence, nodes, mode, work)
+            quiescence.close()
             self.timings['learn_and_map_s'] = time.monotonic() - finish_started
             if recorder is not None:
                 self._flush_latched(executor, everyone)
@@ -307,7 +308,13 @@ class ReplaySession:
             wanted = set(plan.play) | truth_topics
             try:
                 with BagReader(plan.path) as reader:
-                    for message in reader.messages(topics=wanted):
+                    # A ROS 2 bag's messages go into the graph as the CDR bytes they are stored
+                    # as: decoding them here only for rclpy to encode them again costs time and
+                    # changes nothing. Track messages of several bags are renumbered: decoded.
+                    raw = set() if reader.is_ros1 else {
+                        t for t, target in plan.play.items()
+                        if not (target == topics.COMPLETED_TRACKS and len(self.plans) > 1)}
+                    for message in reader.messages(topics=wanted, raw=raw):
                         if message.topic in truth_topics:
                             self.ground_truth_frames.setdefault(plan.ground_truth[message.topic], []).append(
                                 ground_truth_frame(message.msg))
@@ -385,10 +392,13 @@ class ReplaySession:
         Pacing ignores latched topics; at the end each has been published a known number of
         times (one learning pass, one mapping pass), so every count can be waited for.
         """
+        everything = Quiescence(everyone)
         try:
-            Quiescence(everyone).wait(executor, timeout=min(30.0, self.options.stall_timeout))
+            everything.wait(executor, timeout=min(30.0, self.options.stall_timeout))
         except ReplayStall as err:
             self.log(f'pedsem replay: warning: the output bag may miss some final maps ({err})')
+        finally:
+            everything.close()
 
     @staticmethod
     def _write_store(path: Path, tracks: list) -> None:

@@ -1,0 +1,84 @@
+"""Replay pacing: the incremental quiescence ledger agrees with a recount of the nodes' counters."""
+import pytest
+from std_msgs.msg import String
+
+from pedsem_ros.nodes.base import PedsemNode
+from pedsem_ros.replay.engine import Quiescence, ReplayStall
+
+
+class Relay(PedsemNode):
+    """Republishes every message of ``inp`` on ``out`` (twice when ``fan_out``)."""
+
+    def __init__(self, name, inp, out, fan_out=1, **kwargs):
+        self.NODE_NAME = name
+        super().__init__(name, **kwargs)
+        self.fan_out = fan_out
+        self.pub = self.create_publisher(String, out, 100)
+        self.create_subscription(String, inp, self._relay, 100)
+
+    def _relay(self, msg):
+        for _ in range(self.fan_out):
+            self.pub.publish(msg)
+
+
+class Source(PedsemNode):
+    def __init__(self, **kwargs):
+        super().__init__('source', **kwargs)
+        self.pub = self.create_publisher(String, 'a', 100)
+
+
+def _graph(ros):
+    source = ros.add(Source(context=ros.context))
+    first = ros.add(Relay('first', 'a', 'b', fan_out=2, context=ros.context))
+    second = ros.add(Relay('second', 'b', 'c', context=ros.context))
+    third = ros.add(Relay('third', 'b', 'd', context=ros.context))  # two subscriptions on /b
+    nodes = [source, first, second, third]
+    assert ros.spin_until(lambda: source.pub.get_subscription_count() == 1
+                          and first.pub.get_subscription_count() == 2)
+    return source, nodes
+
+
+def test_ledger_agrees_with_recount_while_messages_flow(ros):
+    source, nodes = _graph(ros)
+    ledger = Quiescence(nodes)
+    assert ledger.quiescent and ledger.missing() == {}
+    for i in range(3):
+        source.pub.publish(String(data=str(i)))
+    assert not ledger.quiescent
+    assert ledger.missing() == {'/a': (3, 0)}
+    seen_busy = 0
+    while not ledger.quiescent:
+        ros.executor.spin_once(timeout_sec=0.05)
+        assert ledger.quiescent == (ledger.missing() == {})
+        seen_busy += 1
+    assert seen_busy >= 2  # the chain needs several callbacks: /a, then 6 on /b twice over
+    assert ledger.missing() == {}
+    counts = ledger._counts()
+    assert counts['/a'] == (3, 3) and counts['/b'] == (12, 12)
+    ledger.close()
+    assert all(ledger not in n.io_listeners for n in nodes)
+
+
+def test_wait_returns_when_everything_is_processed_and_stalls_otherwise(ros):
+    source, nodes = _graph(ros)
+    ledger = Quiescence(nodes)
+    source.pub.publish(String(data='x'))
+    ledger.wait(ros.executor, timeout=5.0)
+    assert ledger.quiescent and ledger.missing() == {}
+    # A subscription that never gets its messages (its node is not spun) is a stall, with the
+    # cumulative counts: 2 messages on /b for each of 2 subscriptions, twice; 'second' missed 2.
+    ros.executor.remove_node(nodes[2])
+    source.pub.publish(String(data='y'))
+    with pytest.raises(ReplayStall, match=r'/b: 6/8'):
+        ledger.wait(ros.executor, timeout=0.5)
+    ledger.close()
+
+
+def test_ledger_counts_messages_already_in_flight_when_created(ros):
+    source, nodes = _graph(ros)
+    source.pub.publish(String(data='early'))
+    ledger = Quiescence(nodes)  # the message was published before the ledger existed
+    assert not ledger.quiescent
+    ledger.wait(ros.executor, timeout=5.0)
+    assert ledger.missing() == {}
+    ledger.close()
