@@ -311,3 +311,23 @@ def test_remap_file_and_command_line_remaps_combine(tmp_path):
     remap_file.write_text('- not a mapping\n')
     with pytest.raises(ReplayInputError):
         parse_remaps([], remap_file)
+
+
+def test_undecodable_message_in_a_sound_bag_is_a_clear_error(small_dataset, tmp_path, capfd):
+    """A message whose bytes are not its type, in a container that reads fine, is named as such.
+
+    (capfd, not capsys: the events executor needs a real stderr for its fault handler.)
+    """
+    from pedsem_ros.bag import BagWriter
+    root = tmp_path / 'garbage'
+    with BagReader(small_dataset / 'bag') as bag, BagWriter(root / 'bag') as writer:
+        for index, message in enumerate(bag.messages(raw=True)):
+            data = b'\x00\x01\x00\x00' + b'\xff' * 7 if index == 3 else message.msg
+            writer.write_raw(message.topic, message.msgtype, data, message.t_ns)
+    import shutil
+    shutil.copytree(small_dataset / 'prior', root / 'prior')
+    out = tmp_path / 'out'
+    # Without the decode check this would end, after the stall timeout, as "stopped processing".
+    err = _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capfd,
+                         'cannot decode the sensor_msgs/msg/PointCloud2 message on')
+    assert 'stopped processing' not in err

@@ -26,9 +26,10 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 import rclpy.logging
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 
 from .. import topics
-from ..bag import BagError, BagReader
+from ..bag import BagError, BagReader, message_class
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
 from ..nodes.base import PedsemNode
 from .engine import Quiescence, ReplayStall
@@ -41,6 +42,9 @@ __all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall', 
 
 #: DDS domain ids a replay picks from by default (the highest ones Fast DDS allows on one host).
 REPLAY_DOMAINS = range(201, 233)
+
+#: Seconds the graph may stay busy with one replayed message before its bytes are checked (s).
+DECODE_CHECK_AFTER = 2.0
 
 
 @dataclasses.dataclass
@@ -215,7 +219,6 @@ class ReplaySession:
             player = BagPlayerNode(context=context, track_topics=frozenset({topics.COMPLETED_TRACKS}),
                                    parameter_overrides=[Parameter('use_sim_time', value=True)],
                                    start_parameter_services=False)
-            from ..bag import message_class
             for topic, msgtype in graph_topics:
                 player.publisher_for(topic, message_class(msgtype))
             recorder = None
@@ -328,7 +331,7 @@ class ReplaySession:
                         if target == topics.COMPLETED_TRACKS and len(self.plans) > 1:
                             msg = self._renumber_tracks(index, msg)  # ids are unique within one bag
                         player.publish(target, msg)
-                        quiescence.wait(executor, timeout=o.stall_timeout)
+                        self._wait_after_publish(executor, quiescence, message)
                         done += 1
                         self.replayed_sim_s = sim_seconds + (message.t_ns - plan.start_ns) * 1e-9
                         progress.update(done, self.replayed_sim_s)
@@ -338,6 +341,26 @@ class ReplaySession:
         progress.update(done, sim_seconds, force=True)
         progress.finish(f'replayed {done} messages, {sim_seconds:.1f} s of data')
         return sim_seconds
+
+    def _wait_after_publish(self, executor: Executor, quiescence: Quiescence, message: Any) -> None:
+        """Wait until the graph has processed ``message``; a message rclpy cannot decode is an input error.
+
+        A subscription drops CDR bytes it cannot deserialise without a word, so the graph would
+        wait for it until the stall timeout. When the graph is still busy after
+        :data:`DECODE_CHECK_AFTER` seconds, the bytes are decoded here once, to say what is wrong.
+        """
+        try:
+            quiescence.wait(executor, timeout=DECODE_CHECK_AFTER)
+            return
+        except ReplayStall:
+            if isinstance(message.msg, bytes):
+                cls = message_class(message.msgtype)
+                try:
+                    deserialize_message(message.msg, cls)
+                except Exception as err:  # noqa: BLE001 - any failure of the decoder is the same finding
+                    raise ReplayInputError(f'cannot decode the {message.msgtype} message on {message.topic!r} '
+                                           f'at {message.t_ns * 1e-9:.3f} s: {err}') from err
+        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - DECODE_CHECK_AFTER))
 
     def _renumber_tracks(self, bag_index: int, msg: Any) -> Any:
         """Give every (bag, track id) a new id, so tracks of different bags never collide."""
