@@ -349,8 +349,9 @@ class ReplaySession:
         wait for it until the stall timeout. When the graph is still busy after
         :data:`DECODE_CHECK_AFTER` seconds, the bytes are decoded here once, to say what is wrong.
         """
+        first = min(DECODE_CHECK_AFTER, self.options.stall_timeout)
         try:
-            quiescence.wait(executor, timeout=DECODE_CHECK_AFTER)
+            quiescence.wait(executor, timeout=first)
             return
         except ReplayStall:
             if isinstance(message.msg, bytes):
@@ -360,7 +361,7 @@ class ReplaySession:
                 except Exception as err:  # noqa: BLE001 - any failure of the decoder is the same finding
                     raise ReplayInputError(f'cannot decode the {message.msgtype} message on {message.topic!r} '
                                            f'at {message.t_ns * 1e-9:.3f} s: {err}') from err
-        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - DECODE_CHECK_AFTER))
+        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - first))
 
     def _renumber_tracks(self, bag_index: int, msg: Any) -> Any:
         """Give every (bag, track id) a new id, so tracks of different bags never collide."""
