@@ -9,14 +9,14 @@ corner does not count for the cells it merely touches.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
 from ..core.grid import GridGeometry
 from ..core.tracks import Track
 
-__all__ = ['polyline_cells', 'track_counts']
+__all__ = ['polyline_cells', 'polyline_counts', 'track_counts']
 
 _MIN_INTERVAL = 1e-12
 
@@ -71,12 +71,12 @@ def polyline_cells(xy: np.ndarray, geometry: GridGeometry) -> np.ndarray:
     return np.unique(cells)
 
 
-def track_counts(tracks: Sequence[Track], geometry: GridGeometry) -> np.ndarray:
-    """Number of distinct tracks whose polyline passes through each cell, float32 (H, W)."""
+def polyline_counts(polylines: Iterable[np.ndarray], geometry: GridGeometry) -> np.ndarray:
+    """Number of distinct polylines ((n, 2) positions in the grid frame, m) through each cell, float32 (H, W)."""
     counts = np.zeros(geometry.size, dtype=np.float64)
     p0, p1, owner = [], [], []
-    for k, track in enumerate(tracks):
-        xy = track.xy
+    for k, xy in enumerate(polylines):
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         if len(xy) == 0:
             continue
         if len(xy) == 1:
@@ -89,3 +89,8 @@ def track_counts(tracks: Sequence[Track], geometry: GridGeometry) -> np.ndarray:
         pairs = np.unique(who * geometry.size + cells)
         counts += np.bincount(pairs % geometry.size, minlength=geometry.size)
     return counts.reshape(geometry.shape).astype(np.float32)
+
+
+def track_counts(tracks: Sequence[Track], geometry: GridGeometry) -> np.ndarray:
+    """Number of distinct tracks whose polyline passes through each cell, float32 (H, W)."""
+    return polyline_counts((track.xy for track in tracks), geometry)

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.ndimage as ndi
 from scipy.special import expit
 
+from pedsem_ros.activity.track_counts import polyline_counts
 from pedsem_ros.core.grid import GridGeometry
 
 __all__ = ['pedestrian_intensity', 'local_factor', 'global_factor', 'distinct_track_count']
@@ -62,28 +63,8 @@ def pedestrian_intensity(count: np.ndarray, window_cells: int, expected_count: f
 def distinct_track_count(polylines: Iterable[np.ndarray], geometry: GridGeometry) -> np.ndarray:
     """Number of distinct polylines (tracks, ``(n, 2)`` positions in the grid frame, m) through each cell.
 
-    Each segment is sampled every quarter cell, so a cell a segment passes through is hit
-    unless the segment only grazes its corner; each (track, cell) pair counts once.
+    The same exact rasterisation as the learner's ``track_count`` layer
+    (:func:`pedsem_ros.activity.track_counts.polyline_counts`): each (track, cell) pair counts
+    once, and a segment that only touches a cell corner does not count there.
     """
-    res = geometry.resolution
-    keys = []
-    for number, xy in enumerate(polylines):
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        if len(xy) == 0:
-            continue
-        if len(xy) == 1:
-            points = xy
-        else:
-            start, end = xy[:-1], xy[1:]
-            steps = np.maximum(1, np.ceil(np.hypot(*(end - start).T) / (0.25 * res)).astype(np.int64))
-            segment = np.repeat(np.arange(len(start)), steps + 1)
-            offset = np.arange(segment.size) - np.repeat(np.cumsum(steps + 1) - (steps + 1), steps + 1)
-            frac = offset / np.repeat(steps, steps + 1)
-            points = start[segment] + frac[:, None] * (end - start)[segment]
-        rows, cols = geometry.world_to_cell(points[:, 0], points[:, 1])
-        inside = geometry.in_bounds(rows, cols)
-        keys.append(np.unique(rows[inside] * geometry.width + cols[inside]))
-    if not keys:
-        return np.zeros(geometry.shape, dtype=np.float32)
-    flat = np.concatenate(keys)
-    return np.bincount(flat, minlength=geometry.size).reshape(geometry.shape).astype(np.float32)
+    return polyline_counts(polylines, geometry)
