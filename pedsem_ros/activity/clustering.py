@@ -202,39 +202,28 @@ class _Bounds:
                  phi: np.ndarray, half_width: np.ndarray) -> None:
         self.cx, self.cy, self.radius, self.phi, self.half_width = cx, cy, radius, phi, half_width
 
+    def take(self, index: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(cx, cy, radius, phi, half_width) of the sets ``index``."""
+        return (self.cx[index], self.cy[index], self.radius[index], self.phi[index], self.half_width[index])
 
-def _sim_bounds(a: _Bounds, ia: np.ndarray, b: _Bounds, ib: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bounds of ``sim`` between any tuple of set ``a[ia]`` and any of ``b[ib]``."""
-    centre = np.hypot(a.cx[ia] - b.cx[ib], a.cy[ia] - b.cy[ib])
-    reach = a.radius[ia] + b.radius[ib]
+
+def _sim_bounds(cx: np.ndarray, cy: np.ndarray, radius: np.ndarray | float, phi: np.ndarray,
+                half_width: np.ndarray | float, b: _Bounds, ib: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of ``sim`` between any tuple of the sets (cx, cy, radius, phi,
+    half_width; m, rad; a single tuple is a set of radius and half-width 0) and any of ``b[ib]``."""
+    centre = np.hypot(cx - b.cx[ib], cy - b.cy[ib])
+    reach = radius + b.radius[ib]
     d_lo = np.maximum(centre - reach, 0.0)
     d_hi = centre + reach
-    d_phi = np.abs(a.phi[ia] - b.phi[ib])
+    d_phi = np.abs(phi - b.phi[ib])
     d_phi = np.minimum(d_phi, _TWO_PI - d_phi)
-    spread = a.half_width[ia] + b.half_width[ib]
+    spread = half_width + b.half_width[ib]
     a_hi = 1.0 - np.maximum(d_phi - spread, 0.0) / _HALF_PI
     a_lo = 1.0 - np.minimum(d_phi + spread, math.pi) / _HALF_PI
     upper = np.where(a_hi >= 0.0, a_hi / (d_lo + c), a_hi / (d_hi + c))
     lower = np.where(a_lo <= 0.0, a_lo / (d_lo + c), a_lo / (d_hi + c))
-    # Safety margin against rounding in the bounds themselves (relative 1e-9 of the largest sim).
-    slack = 1e-9 / c
-    return lower - slack, upper + slack
-
-
-def _point_bounds(x: np.ndarray, y: np.ndarray, th: np.ndarray, b: _Bounds, ib: np.ndarray,
-                  c: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_sim_bounds` for single tuples (m, m, rad) against the sets ``b[ib]``."""
-    centre = np.hypot(x - b.cx[ib], y - b.cy[ib])
-    reach = b.radius[ib] + 1e-9
-    d_phi = np.abs(th - b.phi[ib])
-    d_phi = np.minimum(d_phi, _TWO_PI - d_phi)
-    spread = b.half_width[ib] + 1e-9
-    a_hi = 1.0 - np.maximum(d_phi - spread, 0.0) / _HALF_PI
-    a_lo = 1.0 - np.minimum(d_phi + spread, math.pi) / _HALF_PI
-    near = np.maximum(centre - reach, 0.0) + c
-    far = centre + reach + c
-    upper = np.where(a_hi >= 0.0, a_hi / near, a_hi / far)
-    lower = np.where(a_lo <= 0.0, a_lo / near, a_lo / far)
+    # Safety margin against rounding in the bounds themselves (relative 1e-9 of the largest sim);
+    # the sets' radii and half-widths are inflated when they are built.
     slack = 1e-9 / c
     return lower - slack, upper + slack
 
@@ -374,7 +363,7 @@ class BidirectionalClustering:
         n_grp = len(self._grp_min_of_max[cluster])
         gi = np.repeat(np.arange(n_grp), len(new_segs))
         pi = np.tile(new_segs, n_grp)
-        lower, upper = _sim_bounds(gb, gi, sb, pi, c)
+        lower, upper = _sim_bounds(*gb.take(gi), sb, pi, c)
         hit = (upper > self._grp_min_of_max[cluster][gi]) | (lower < self._grp_max_of_min[cluster][gi])
         if not np.any(hit):
             return
@@ -389,7 +378,7 @@ class BidirectionalClustering:
         si, pi = si[keep], pi[keep]
         if si.size == 0:
             return
-        lower, upper = _sim_bounds(sb, si, sb, pi, c)
+        lower, upper = _sim_bounds(*sb.take(si), sb, pi, c)
         hit = (upper > self._seg_min_of_max[cluster][si]) | (lower < self._seg_max_of_min[cluster][si])
         si, pi = si[hit], pi[hit]
         if si.size == 0:
@@ -401,7 +390,7 @@ class BidirectionalClustering:
         ti, pi = ti[keep], pi[keep]
         cur_max = self._max[cluster]
         cur_min = self._min[cluster]
-        lower, upper = _point_bounds(self._x[ti], self._y[ti], self._th[ti], sb, pi, c)
+        lower, upper = _sim_bounds(self._x[ti], self._y[ti], 0.0, self._th[ti], 0.0, sb, pi, c)
         hit = (upper > cur_max[ti]) | (lower < cur_min[ti])
         ti, pi = ti[hit], pi[hit]
         if ti.size == 0:
