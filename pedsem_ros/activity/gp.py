@@ -198,20 +198,6 @@ def _gauss_1d(d: np.ndarray, width: float, cutoff: float) -> np.ndarray:
     return np.where(np.abs(d) <= cutoff, np.exp(d * d * (-0.5 / (width * width))), 0.0)
 
 
-def _axis_weights(points: np.ndarray, lattice0: int, n_lattice: int, spacing: float, width: float,
-                  cutoff: float) -> sparse.csr_matrix:
-    """Sparse ``(len(points), n_lattice)`` matrix of 1D Gaussian weights to lattice nodes ``lattice0 + k``."""
-    reach = int(math.ceil(cutoff / spacing)) + 1
-    base = np.floor(points / spacing).astype(np.int64)
-    offsets = np.arange(-reach, reach + 2)
-    nodes = base[:, None] + offsets[None, :]
-    w = _gauss_1d(points[:, None] - nodes * spacing, width, cutoff)
-    cols = nodes - lattice0
-    keep = (w > 0.0) & (cols >= 0) & (cols < n_lattice)
-    rows = np.broadcast_to(np.arange(len(points))[:, None], nodes.shape)
-    return sparse.csr_matrix((w[keep], (rows[keep], cols[keep])), shape=(len(points), n_lattice))
-
-
 class _ProcessConvolutionMean:
     """Global posterior mean by the weight-space (process-convolution) form of the SE kernel.
 
@@ -303,6 +289,14 @@ class _ProcessConvolutionMean:
         weights = _gauss_1d(coord[:, None] - nodes * self.spacing, self.width, self.cutoff)
         return nodes - self.lattice0[axis], weights
 
+    def _axis_matrix(self, coord: np.ndarray, axis: int) -> sparse.csr_matrix:
+        """Sparse ``(len(coord), n_lattice)`` matrix of the 1D weights of :meth:`_stencil` along ``axis``."""
+        nodes, weights = self._stencil(coord, axis)
+        n_lattice = int(self.shape[axis])
+        keep = (weights > 0.0) & (nodes >= 0) & (nodes < n_lattice)
+        rows = np.broadcast_to(np.arange(len(coord))[:, None], nodes.shape)
+        return sparse.csr_matrix((weights[keep], (rows[keep], nodes[keep])), shape=(len(coord), n_lattice))
+
     def _design(self, X: np.ndarray, chunk: int = 8192) -> sparse.csr_matrix:
         """``G`` (n, nx * ny): ``g(x_i - z_j)`` for every node within the cut-off of each point.
 
@@ -372,8 +366,8 @@ class _ProcessConvolutionMean:
 
     def predict_grid(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """Posterior mean on the grid of column centres ``xs`` and row centres ``ys`` -> (len(ys), len(xs))."""
-        Gx = _axis_weights(xs, int(self.lattice0[0]), int(self.shape[0]), self.spacing, self.width, self.cutoff)
-        Gy = _axis_weights(ys, int(self.lattice0[1]), int(self.shape[1]), self.spacing, self.width, self.cutoff)
+        Gx = self._axis_matrix(xs, 0)
+        Gy = self._axis_matrix(ys, 1)
         rows = np.asarray(Gy @ self.image)               # (R, nx)
         return np.asarray(Gx @ rows.T).T
 
