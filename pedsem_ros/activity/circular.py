@@ -1,7 +1,8 @@
 """Circular statistics and the projected normal distribution of pedestrian moving directions (paper III-C.2).
 
 Angles are radians; wrapped angles lie in (-pi, pi]. The difference between 1 deg and 359 deg is
-2 deg, not 358 deg.
+2 deg, not 358 deg. The angle helpers (``wrap_angle``, ``angle_difference``,
+``axial_angle_difference``) are those of :mod:`pedsem_ros.core.geometry`, re-exported here.
 
 The activity layer needs, per grid cell, the circular mean and circular variance of the moving
 direction ``theta = atan2(v_y, v_x)`` when the velocity vector is bivariate normal,
@@ -36,6 +37,8 @@ import math
 import numpy as np
 from scipy import special
 
+from ..core.geometry import angle_difference, axial_angle_difference, wrap_angle
+
 __all__ = [
     'wrap_angle', 'angle_difference', 'abs_angle_difference', 'axial_angle_difference',
     'circular_mean', 'circular_variance', 'mean_resultant',
@@ -46,27 +49,9 @@ __all__ = [
 _TWO_OVER_SQRT_PI = 2.0 / math.sqrt(math.pi)
 
 
-def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Wrap angles (rad) into (-pi, pi]."""
-    a = np.asarray(angle, dtype=np.float64)
-    wrapped = np.mod(a + np.pi, 2.0 * np.pi) - np.pi   # in [-pi, pi)
-    return np.where(wrapped <= -np.pi, wrapped + 2.0 * np.pi, wrapped)
-
-
-def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
-    """Signed difference ``a - b`` wrapped into (-pi, pi] (rad)."""
-    return wrap_angle(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64))
-
-
 def abs_angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
     """Absolute angle between two directions, in [0, pi] (rad)."""
     return np.abs(angle_difference(a, b))
-
-
-def axial_angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
-    """Acute angle between two undirected lines, in [0, pi/2] (rad)."""
-    d = abs_angle_difference(a, b)
-    return np.minimum(d, np.pi - d)
 
 
 def mean_resultant(angles: np.ndarray, weights: np.ndarray | None = None, axis: int | None = None) -> np.ndarray:

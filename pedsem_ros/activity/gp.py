@@ -659,9 +659,7 @@ class SparseGPRegressor:
         prior variance.
         """
         hp = self.hyperparameters_
-        res = geometry.resolution
-        xs = geometry.origin_x + (np.arange(geometry.width) + 0.5) * res
-        ys = geometry.origin_y + (np.arange(geometry.height) + 0.5) * res
+        xs, ys = geometry.cell_to_world(np.arange(geometry.height), np.arange(geometry.width))  # centres
         mean = np.empty(geometry.shape, dtype=dtype)
         rows_per_block = max(1, 2_000_000 // max(1, geometry.width))
         for r0 in range(0, geometry.height, rows_per_block):

@@ -37,6 +37,12 @@ def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray
     return wrap_angle(np.asarray(a) - np.asarray(b))
 
 
+def axial_angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
+    """Acute angle between two undirected lines given by their angles (rad), in [0, pi/2]."""
+    difference = np.mod(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64), math.pi)
+    return np.minimum(difference, math.pi - difference)
+
+
 def normalize_quaternion(q: np.ndarray) -> np.ndarray:
     """Unit quaternion(s); raises ``ValueError`` on a zero or non-finite quaternion."""
     q = np.asarray(q, dtype=np.float64)

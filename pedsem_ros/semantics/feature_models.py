@@ -38,6 +38,8 @@ import math
 
 import numpy as np
 
+from pedsem_ros.core.geometry import axial_angle_difference
+
 __all__ = [
     'acute_angle', 'perpendicular_direction_density', 'parallel_direction_density',
     'uniform_direction_density', 'direction_variance_densities', 'boundary_position_density',
@@ -48,11 +50,8 @@ __all__ = [
 _HALF_PI = 0.5 * math.pi
 
 
-def acute_angle(direction: np.ndarray, road_direction: np.ndarray) -> np.ndarray:
-    """Acute angle between two undirected lines given by their angles (rad), in [0, pi/2]."""
-    difference = np.mod(np.asarray(direction, dtype=np.float64) - np.asarray(road_direction, dtype=np.float64),
-                        math.pi)
-    return np.minimum(difference, math.pi - difference)
+#: Acute angle between two undirected lines given by their angles (rad), in [0, pi/2].
+acute_angle = axial_angle_difference
 
 
 def _in_range(values: np.ndarray, low: float, high: float) -> np.ndarray:
