@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 __all__ = ['Frame', 'MOTResult', 'evaluate_mot', 'Scenario', 'synthetic_scenario', 'frames_from_states',
-           'pair_frames_by_stamp', 'TrackPositionErrors', 'completed_track_errors', 'load_obsmat']
+           'pair_frames_by_stamp', 'nearest_stamp', 'TrackPositionErrors', 'completed_track_errors', 'load_obsmat']
 
 
 @dataclasses.dataclass
@@ -341,12 +341,21 @@ def pair_frames_by_stamp(gt: Sequence[tuple[float, np.ndarray, np.ndarray]],
     gt_t = np.array([g[0] for g in gt])
     out = []
     for t, ids, xy in hyp:
-        i = int(np.searchsorted(gt_t, t))
-        cands = [j for j in (i - 1, i) if 0 <= j < len(gt_t)]
-        j = min(cands, key=lambda k: abs(gt_t[k] - t))
-        if abs(gt_t[j] - t) <= max_offset:
+        j = nearest_stamp(gt_t, t, max_offset)
+        if j is not None:
             out.append(Frame(gt[j][1], gt[j][2], ids, xy))
     return out
+
+
+def nearest_stamp(stamps: np.ndarray, t: float, max_offset: float) -> int | None:
+    """Index of the entry of the sorted ``stamps`` (s) nearest ``t`` (the earlier on a tie), or
+    None when it is more than ``max_offset`` s away."""
+    if len(stamps) == 0:
+        return None
+    i = int(np.searchsorted(stamps, t))
+    cands = [j for j in (i - 1, i) if 0 <= j < len(stamps)]
+    j = min(cands, key=lambda k: abs(stamps[k] - t))
+    return j if abs(stamps[j] - t) <= max_offset else None
 
 
 @dataclasses.dataclass

@@ -69,6 +69,7 @@ def _detection_quality(detections: list[tuple[int, Any]], gt_base: list[tuple[fl
     from ..conversions.encoding import decode_detections
     from ..conversions.time import time_msg_to_sec
     from ..evaluation.detection_metrics import pr_curve, precision_recall
+    from ..evaluation.tracking_metrics import nearest_stamp
     if not detections or not gt_base:
         return {}
     gt_t = np.array([g[0] for g in gt_base])
@@ -79,9 +80,8 @@ def _detection_quality(detections: list[tuple[int, Any]], gt_base: list[tuple[fl
 
     det_frame, det_xy, det_score, gt_frame, gt_xy = [], [], [], [], []
     for frame, (_, msg) in enumerate(detections):
-        stamp = time_msg_to_sec(msg.header.stamp)
-        j = int(np.argmin(np.abs(gt_t - stamp)))
-        if abs(gt_t[j] - stamp) > 0.04:
+        j = nearest_stamp(gt_t, time_msg_to_sec(msg.header.stamp), 0.04)
+        if j is None:
             continue
         rows = decode_detections(msg)
         xy = np.column_stack([rows['x'], rows['y']]).astype(np.float64)
@@ -187,11 +187,8 @@ def _quality(session: Any, result: dict[str, Any], mode: str, files: dict[str, P
 
 
 def _activity_quality(result: dict[str, Any], dataset_root: Path) -> dict:
-    """Direction and speed of the learned model against the ground truth, where the module exists."""
-    try:
-        from ..evaluation.activity_metrics import evaluate_activity_against_dataset
-    except ImportError:
-        return {}
+    """Direction and speed of the learned model against the ground truth."""
+    from ..evaluation.activity_metrics import evaluate_activity_against_dataset
     return evaluate_activity_against_dataset(result['learner'], result['layers'], dataset_root)
 
 
@@ -211,7 +208,7 @@ def write_report(report: dict[str, Any], work: Path) -> None:
         '# pedsem replay report', '',
         f"- bags: {', '.join(report['bags'])} ({report['mode']})",
         f"- replayed {report['messages_replayed']} messages, {report['simulated_seconds']:.1f} s of data, "
-        f"at {_fmt(report['replay_rate_x_real_time'], 1)}x real time; total {report['timings'].get('total_s', 0):.1f} s",
+        f"played at {_fmt(report['replay_rate_x_real_time'], 1)}x real time; total {report['timings'].get('total_s', 0):.1f} s",
         f"- tracks: {c['tracks_total']} ({c['moving']} moving, {c['static']} static, {c['noisy']} noisy); "
         f"clusters A/B: {c['cluster_a']}/{c['cluster_b']}; {c['tuples']} tuples",
         f"- entrance/exit objects: {c['entrance_exit_objects']}",
