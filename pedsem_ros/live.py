@@ -12,9 +12,10 @@ from pathlib import Path
 from typing import Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 
 from .nodes.base import PedsemNode
+from .nodes.compose import NodeGraph
 
 __all__ = ['LiveError', 'NODES', 'run_live', 'node_class']
 
@@ -54,25 +55,19 @@ def run_live(params_file: Path | None = None, node_names: Sequence[str] | None =
     if extra:
         args += (['--ros-args'] if extra[0] != '--ros-args' else []) + extra
     rclpy.init(args=args)
-    nodes: list[PedsemNode] = []
+    graph: NodeGraph | None = None
     try:
         try:
-            for cls in classes:
-                nodes.append(cls())
+            graph = NodeGraph(classes, num_threads=threads)
         except (ValueError, RuntimeError) as err:
-            raise LiveError(f'cannot start {cls.NODE_NAME}: {err}') from err
-        executor = MultiThreadedExecutor(num_threads=threads)
-        for node in nodes:
-            executor.add_node(node)
-        names = ', '.join(n.get_name() for n in nodes)
-        nodes[0].get_logger().info(f'pedsem live: running {names}')
-        executor.spin()
+            raise LiveError(f'cannot start the nodes: {err}') from err
+        names = ', '.join(n.get_name() for n in graph.nodes)
+        graph.nodes[0].get_logger().info(f'pedsem live: running {names}')
+        graph.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for node in nodes:
-            node.on_shutdown()
-        for node in nodes:
-            node.destroy_node()
+        if graph is not None:
+            graph.shutdown()  # every node's on_shutdown, then the nodes are destroyed
         rclpy.try_shutdown()
     return 0

@@ -137,12 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_live(subparsers)
     _add_bag(subparsers)
     _add_demo(subparsers)
-    try:
-        from ..sim.cli import add_subcommands
-    except ImportError:
-        pass
-    else:
-        add_subcommands(subparsers)
+    from ..sim.cli import add_subcommands
+    add_subcommands(subparsers)
     return parser
 
 
