@@ -43,14 +43,14 @@ from pedsem_ros.bag import BagReader  # noqa: E402
 from pedsem_ros.conversions.encoding import decode_completed_tracks  # noqa: E402
 from pedsem_ros.core.grid import GridMap  # noqa: E402
 from pedsem_ros.core.tracks import Track, points_to_tracks  # noqa: E402
-from pedsem_ros.evaluation.semantic_metrics import evaluate_semantic_layers  # noqa: E402
+from pedsem_ros.evaluation.semantic_metrics import (evaluate_against_dataset, evaluate_semantic_layers,  # noqa: E402
+                                                    load_dataset_truth)
 from pedsem_ros.semantics.render import render_semantic_map, write_png  # noqa: E402
 from pedsem_ros.semantics.road_prior import RoadPrior, load_road_prior  # noqa: E402
 from pedsem_ros.semantics.semantic_map import (  # noqa: E402
     BINARY_LAYERS, SemanticConfig, SemanticMapper, fit_path_params, save_semantic_result)
 from pedsem_ros.semantics.synthetic import axial_activity_layers  # noqa: E402
 from pedsem_ros.sim.dataset import dataset_paths, load_ground_truth, read_track_labels  # noqa: E402
-from pedsem_ros.sim.world import World  # noqa: E402
 
 COMPLETED_TRACKS = 'pedestrians/completed_tracks'
 
@@ -95,30 +95,22 @@ def _line(label: str, figures: dict) -> str:
 
 def evaluate(dataset: Path, activity: GridMap, prior: RoadPrior, config: SemanticConfig, fragment_cells: int,
              out_dir: Path | None, tracks: list[Track], label: str) -> dict:
-    truth_grid, ee_points = load_ground_truth(dataset)
-    truth = {name: truth_grid[name] > 0.5 for name in BINARY_LAYERS}
-    ee_truth = np.array([[p['x'], p['y']] for p in ee_points]).reshape(-1, 2)
-    world = World.from_yaml_text((dataset_paths(dataset).ground_truth / 'world.yaml').read_text())
-    areas = {name: tuple(box) for name, box in world.areas.items()}
-    # The ground truth is defined in the road region (road surface + region_margin): beyond it a
-    # footpath to a door is walked but not labelled path, so cells there are not scored.
-    region = (world.signed_distance(prior.geometry.cell_centres_flat()) <= world.region_margin).reshape(
-        prior.geometry.shape)
+    truth = load_dataset_truth(dataset, prior.geometry)
     result = SemanticMapper(config).run(activity, prior)
     figures = {'config': label, 'timings_s': result.timings, 'notes': result.notes,
                'path_model': {'mean': result.path_model.mean_.tolist(), 'std': result.path_model.std_.tolist()},
                'n_ee_objects': len(result.ee_objects)}
+    figures.update(evaluate_against_dataset(result, prior, dataset, fragment_cells, truth=truth))
+    figures.setdefault('fragments_removed', figures['unfiltered'])  # fragment_cells 0: nothing removed
+    figures['fragment_cells'] = fragment_cells
     positions = np.array([o.position for o in result.ee_objects]).reshape(-1, 2)
     layers = {name: result.grid[name] for name in BINARY_LAYERS}
-    figures['unfiltered'] = evaluate_semantic_layers(layers, truth, positions, ee_truth, prior.geometry, areas,
-                                                     domain=region)
-    filtered = dict(layers)
     from pedsem_ros.semantics.mrf import remove_small_fragments
-    filtered['crossing'] = remove_small_fragments(result.crossing_unfiltered, fragment_cells)
-    filtered['sidewalk'] = remove_small_fragments(result.sidewalk_unfiltered, fragment_cells)
-    figures['fragments_removed'] = evaluate_semantic_layers(filtered, truth, positions, ee_truth, prior.geometry,
-                                                            areas, domain=region)
-    figures['fragment_cells'] = fragment_cells
+
+    def score(candidate: dict) -> dict:
+        return evaluate_semantic_layers(candidate, truth.layers, positions, truth.ee_points, prior.geometry,
+                                        truth.areas, domain=truth.region)
+
     # The naive Bayes posteriors alone (> 0.5), before the MRF: what the smoothing contributes.
     bayes = dict(layers)
     for name in ('crossing', 'sidewalk'):
@@ -126,14 +118,12 @@ def evaluate(dataset: Path, activity: GridMap, prior: RoadPrior, config: Semanti
     bayes_frag = dict(bayes)
     for name in ('crossing', 'sidewalk'):
         bayes_frag[name] = remove_small_fragments(bayes[name], fragment_cells)
-    figures['bayes_only'] = evaluate_semantic_layers(bayes, truth, positions, ee_truth, prior.geometry, areas,
-                                                     domain=region)
-    figures['bayes_only_fragments_removed'] = evaluate_semantic_layers(bayes_frag, truth, positions, ee_truth,
-                                                                       prior.geometry, areas, domain=region)
+    figures['bayes_only'] = score(bayes)
+    figures['bayes_only_fragments_removed'] = score(bayes_frag)
     if out_dir is not None:
         save_semantic_result(out_dir / label, result, prior)
         picture = render_semantic_map(prior.geometry, prior.road, layers, result.ee_objects, pixels_per_cell=2,
-                                      truth_points=ee_truth,
+                                      truth_points=truth.ee_points,
                                       title=f'{dataset.name} ({label}): layers, EE objects (circles), true EE (+)')
         write_png(out_dir / label / 'semantic_map_with_truth.png', picture)
     return figures

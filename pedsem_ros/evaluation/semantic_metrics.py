@@ -22,7 +22,7 @@ from scipy.optimize import linear_sum_assignment
 
 from pedsem_ros.core.grid import GridGeometry
 
-__all__ = ['LayerMetrics', 'PointMatch', 'layer_metrics', 'match_points', 'evaluate_semantic_layers',
+__all__ = ['LayerMetrics', 'PointMatch', 'layer_metrics', 'match_points', 'evaluate_semantic_layers', 'DatasetTruth', 'load_dataset_truth',
            'EVALUATED_LAYERS']
 
 
@@ -157,34 +157,62 @@ def evaluate_semantic_layers(layers: Mapping[str, np.ndarray], truth: Mapping[st
     return out
 
 
-def evaluate_against_dataset(result, prior, dataset_root, fragment_cells: int = 0) -> dict:
-    """Score a :class:`~pedsem_ros.semantics.semantic_map.SemanticResult` against a simulator dataset.
+@dataclasses.dataclass
+class DatasetTruth:
+    """What a simulator dataset says the semantic map should be, on one grid.
 
-    The ground truth (``ground_truth/layers.npz``, ``entrance_exit_points.yaml`` and the world's
-    evaluation areas) is defined in the road region (road surface + the world's region margin),
-    so per-cell figures are limited to it. Returns ``{'unfiltered': ..., 'fragments_removed': ...}``
-    (the second only when ``fragment_cells`` > 0), each as :func:`evaluate_semantic_layers` gives.
+    layers: true boolean layers by name; ee_points: (n, 2) true entrance/exit points, m;
+    areas: the world's evaluation areas (name -> box); region: (H, W) cells where the truth is
+    defined (road surface + the world's region margin).
     """
-    from pedsem_ros.semantics.mrf import remove_small_fragments
+
+    layers: dict[str, np.ndarray]
+    ee_points: np.ndarray
+    areas: dict[str, tuple]
+    region: np.ndarray
+
+
+def load_dataset_truth(dataset_root, geometry) -> DatasetTruth:
+    """The ground truth of a simulator dataset (``ground_truth/``) on ``geometry``."""
     from pedsem_ros.semantics.semantic_map import BINARY_LAYERS
     from pedsem_ros.sim.dataset import dataset_paths, load_ground_truth
     from pedsem_ros.sim.world import World
 
     truth_grid, ee_points = load_ground_truth(dataset_root)
-    truth = {name: truth_grid[name] > 0.5 for name in BINARY_LAYERS if name in truth_grid}
-    ee_truth = np.array([[p['x'], p['y']] for p in ee_points]).reshape(-1, 2)
     world = World.from_yaml_text((dataset_paths(dataset_root).ground_truth / 'world.yaml').read_text())
-    areas = {name: tuple(box) for name, box in world.areas.items()}
-    geometry = prior.geometry
+    # Beyond the road region a footpath to a door is walked but not labelled path: not scored.
     region = (world.signed_distance(geometry.cell_centres_flat()) <= world.region_margin).reshape(geometry.shape)
+    return DatasetTruth({name: truth_grid[name] > 0.5 for name in BINARY_LAYERS if name in truth_grid},
+                        np.array([[p['x'], p['y']] for p in ee_points]).reshape(-1, 2),
+                        {name: tuple(box) for name, box in world.areas.items()}, region)
+
+
+def evaluate_against_dataset(result, prior, dataset_root, fragment_cells: int = 0,
+                             truth: DatasetTruth | None = None) -> dict:
+    """Score a :class:`~pedsem_ros.semantics.semantic_map.SemanticResult` against a simulator dataset.
+
+    The ground truth (``ground_truth/layers.npz``, ``entrance_exit_points.yaml`` and the world's
+    evaluation areas; ``truth`` if already loaded) is defined in the road region, so per-cell
+    figures are limited to it. Returns ``{'unfiltered': ..., 'fragments_removed': ...}`` (the
+    second only when ``fragment_cells`` > 0), each as :func:`evaluate_semantic_layers` gives.
+    """
+    from pedsem_ros.semantics.mrf import remove_small_fragments
+    from pedsem_ros.semantics.semantic_map import BINARY_LAYERS
+
+    geometry = prior.geometry
+    truth = truth or load_dataset_truth(dataset_root, geometry)
     positions = np.array([o.position for o in result.ee_objects]).reshape(-1, 2)
     layers = {name: result.grid[name] for name in BINARY_LAYERS}
-    out = {'unfiltered': evaluate_semantic_layers(layers, truth, positions, ee_truth, geometry, areas, domain=region)}
+
+    def score(candidate: dict[str, np.ndarray]) -> dict:
+        return evaluate_semantic_layers(candidate, truth.layers, positions, truth.ee_points, geometry, truth.areas,
+                                        domain=truth.region)
+
+    out = {'unfiltered': score(layers)}
     if fragment_cells > 0:
         filtered = dict(layers)
         filtered['crossing'] = remove_small_fragments(result.crossing_unfiltered, fragment_cells)
         filtered['sidewalk'] = remove_small_fragments(result.sidewalk_unfiltered, fragment_cells)
-        out['fragments_removed'] = evaluate_semantic_layers(filtered, truth, positions, ee_truth, geometry, areas,
-                                                            domain=region)
+        out['fragments_removed'] = score(filtered)
         out['fragment_cells'] = int(fragment_cells)
     return out
