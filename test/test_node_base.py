@@ -167,3 +167,46 @@ def test_message_accounting_and_reliable_inputs(ros):
     plain = Echo(context=ros.context)
     assert plain.sub.qos_profile.reliability == rclpy.qos.ReliabilityPolicy.BEST_EFFORT
     plain.destroy_node()
+
+
+def test_view_subscription_reads_bytes_counts_garbage_and_refuses_unknown_types(ros):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from pedsem_ros.conversions import cdr
+
+    class Listener:
+        def __init__(self):
+            self.bad = []
+
+        def published(self, topic):
+            pass
+
+        def processed(self, topic):
+            pass
+
+        def undecodable(self, topic, type_name, error):
+            self.bad.append((topic, type_name))
+
+    got = []
+    node = ros.add(ToyNode(context=ros.context))
+    listener = Listener()
+    node.io_listeners.append(listener)
+    node.create_subscription(Odometry, 'odom_in', got.append, 10, view=True)
+    with pytest.raises(ValueError, match='no CDR view'):
+        node.create_subscription(String, 'text_in', got.append, 10, view=True)
+    source = ros.node('odom_source')
+    pub = source.create_publisher(Odometry, 'odom_in', 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() == 1)
+    odom = Odometry()
+    odom.header.frame_id, odom.child_frame_id = 'odom', 'base_link'
+    odom.pose.pose.position.x = 4.5
+    pub.publish(odom)                                  # a message object: sent serialized all the same
+    pub.publish(b'\x00\x01\x00\x00' + b'\xff' * 7)     # bytes that are no Odometry
+    pub.publish(serialize_message(odom))
+    assert ros.spin_until(lambda: node.input_counts['/odom_in'] == 3)
+    assert len(got) == 2 and all(isinstance(m, cdr.Odometry) for m in got)
+    assert got[0].pose.pose.position.x == 4.5 and got[1].child_frame_id == 'base_link'
+    assert node.error_counts['undecodable'] == 1
+    assert listener.bad == [('/odom_in', 'nav_msgs/msg/Odometry')]

@@ -8,7 +8,9 @@ The dtypes themselves live in :mod:`pedsem_ros.core.records` (re-exported here).
 """
 from __future__ import annotations
 
+import functools
 import math
+from typing import Union
 
 import numpy as np
 from sensor_msgs.msg import PointCloud2
@@ -17,7 +19,8 @@ from ..core.grid import GridGeometry, GridMap
 from ..core.records import (CAMERA_NO_VERDICT, CAMERA_REJECTED, CAMERA_VERIFIED, DETECTION_DTYPE,
                             GROUND_TRUTH_DTYPE, TRACK_CONFIRMED, TRACK_DTYPE, TRACK_ENDED, TRACK_TENTATIVE)
 from ..core.tracks import COMPLETED_TRACK_DTYPE
-from .pointcloud import PointCloudError, array_to_pointcloud2, pointcloud2_to_array
+from .cdr import CdrError, Time, encode_pointcloud2
+from .pointcloud import PointCloudError, array_to_pointcloud2, dtype_to_fields, pointcloud2_to_array
 
 __all__ = [
     'EncodingError', 'DETECTION_DTYPE', 'TRACK_DTYPE', 'COMPLETED_TRACK_DTYPE', 'GROUND_TRUTH_DTYPE',
@@ -33,7 +36,18 @@ class EncodingError(ValueError):
     """A message does not follow the encoding of docs/interfaces.md."""
 
 
-def _encode(points: np.ndarray, dtype: np.dtype, frame_id: str, stamp) -> PointCloud2:
+#: What the encoders return: a message, or with ``serialized=True`` the CDR bytes a publisher sends
+#: as they are (no Python message object is built; ``Publisher.publish`` takes either).
+Encoded = Union[PointCloud2, bytes]
+
+
+@functools.lru_cache(maxsize=16)
+def _cdr_layout(dtype: np.dtype) -> tuple[tuple[tuple[str, int, int, int], ...], int]:
+    fields, point_step, _ = dtype_to_fields(dtype)
+    return tuple((f.name, f.offset, f.datatype, f.count) for f in fields), point_step
+
+
+def _encode(points: np.ndarray, dtype: np.dtype, frame_id: str, stamp, serialized: bool = False) -> Encoded:
     points = np.asarray(points)
     if points.dtype != dtype:
         try:
@@ -43,6 +57,13 @@ def _encode(points: np.ndarray, dtype: np.dtype, frame_id: str, stamp) -> PointC
         except (ValueError, KeyError) as err:
             raise EncodingError(f'cannot encode array with fields {points.dtype.names}: {err}') from err
         points = packed
+    if serialized:
+        fields, point_step = _cdr_layout(dtype)
+        try:
+            return encode_pointcloud2(fields, point_step, points.reshape(-1), frame_id,
+                                      stamp if stamp is not None else Time(0, 0))
+        except CdrError as err:
+            raise EncodingError(str(err)) from err
     return array_to_pointcloud2(points.reshape(-1), frame_id=frame_id, stamp=stamp)
 
 
@@ -51,6 +72,8 @@ def _decode(msg: PointCloud2, dtype: np.dtype, what: str) -> np.ndarray:
         cloud = pointcloud2_to_array(msg, native=True).reshape(-1)
     except PointCloudError as err:
         raise EncodingError(f'{what}: {err}') from err
+    if cloud.dtype == dtype:   # laid out as this package encodes it
+        return cloud
     names = set(cloud.dtype.names or ())
     out = np.empty(cloud.shape, dtype=dtype)
     for name in dtype.names:
@@ -64,9 +87,9 @@ def _decode(msg: PointCloud2, dtype: np.dtype, what: str) -> np.ndarray:
     return out
 
 
-def encode_detections(detections: np.ndarray, frame_id: str = 'base_link', stamp=None) -> PointCloud2:
-    """Detections (:data:`DETECTION_DTYPE`) -> ``PointCloud2``."""
-    return _encode(detections, DETECTION_DTYPE, frame_id, stamp)
+def encode_detections(detections: np.ndarray, frame_id: str = 'base_link', stamp=None, serialized: bool = False) -> Encoded:
+    """Detections (:data:`DETECTION_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
+    return _encode(detections, DETECTION_DTYPE, frame_id, stamp, serialized)
 
 
 def decode_detections(msg: PointCloud2) -> np.ndarray:
@@ -74,9 +97,9 @@ def decode_detections(msg: PointCloud2) -> np.ndarray:
     return _decode(msg, DETECTION_DTYPE, 'detections')
 
 
-def encode_tracks(tracks: np.ndarray, frame_id: str = 'odom', stamp=None) -> PointCloud2:
-    """Tracked pedestrians (:data:`TRACK_DTYPE`) -> ``PointCloud2``."""
-    return _encode(tracks, TRACK_DTYPE, frame_id, stamp)
+def encode_tracks(tracks: np.ndarray, frame_id: str = 'odom', stamp=None, serialized: bool = False) -> Encoded:
+    """Tracked pedestrians (:data:`TRACK_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
+    return _encode(tracks, TRACK_DTYPE, frame_id, stamp, serialized)
 
 
 def decode_tracks(msg: PointCloud2) -> np.ndarray:
@@ -84,9 +107,9 @@ def decode_tracks(msg: PointCloud2) -> np.ndarray:
     return _decode(msg, TRACK_DTYPE, 'tracked pedestrians')
 
 
-def encode_completed_tracks(points: np.ndarray, frame_id: str = 'map', stamp=None) -> PointCloud2:
-    """Completed-track rows (:data:`COMPLETED_TRACK_DTYPE`, grouped by track) -> ``PointCloud2``."""
-    return _encode(points, COMPLETED_TRACK_DTYPE, frame_id, stamp)
+def encode_completed_tracks(points: np.ndarray, frame_id: str = 'map', stamp=None, serialized: bool = False) -> Encoded:
+    """Completed-track rows (:data:`COMPLETED_TRACK_DTYPE`, grouped by track) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
+    return _encode(points, COMPLETED_TRACK_DTYPE, frame_id, stamp, serialized)
 
 
 def decode_completed_tracks(msg: PointCloud2) -> np.ndarray:
@@ -94,9 +117,9 @@ def decode_completed_tracks(msg: PointCloud2) -> np.ndarray:
     return _decode(msg, COMPLETED_TRACK_DTYPE, 'completed tracks')
 
 
-def encode_ground_truth(people: np.ndarray, frame_id: str = 'map', stamp=None) -> PointCloud2:
-    """Ground-truth people (:data:`GROUND_TRUTH_DTYPE`) -> ``PointCloud2``."""
-    return _encode(people, GROUND_TRUTH_DTYPE, frame_id, stamp)
+def encode_ground_truth(people: np.ndarray, frame_id: str = 'map', stamp=None, serialized: bool = False) -> Encoded:
+    """Ground-truth people (:data:`GROUND_TRUTH_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
+    return _encode(people, GROUND_TRUTH_DTYPE, frame_id, stamp, serialized)
 
 
 def decode_ground_truth(msg: PointCloud2) -> np.ndarray:

@@ -116,7 +116,7 @@ def pointcloud2_to_array(msg: PointCloud2, native: bool = False) -> np.ndarray:
     rows = raw.reshape(height, row_step)[:, :width * point_step]
     packed = np.ascontiguousarray(rows).reshape(-1)
     points = packed.view(dtype).copy() if packed.size else np.empty(0, dtype=dtype)
-    if native:
+    if native and not points.dtype.isnative:
         points = points.astype(points.dtype.newbyteorder('='))
     return points.reshape(height, width) if height > 1 else points.reshape(width)
 

@@ -97,7 +97,7 @@ class AggregatorNode(PedsemNode):
         self._republish_again = False
         self._subscribers = 0
         self.pub = self.create_publisher(PointCloud2, topics.COMPLETED_TRACKS, TRACKS_QOS)
-        self.create_subscription(PointCloud2, topics.TRACKED_MAP, self._on_tracks, STREAM_QOS)
+        self.create_subscription(PointCloud2, topics.TRACKED_MAP, self._on_tracks, STREAM_QOS, view=True)
         self._timer = self.create_timer(self.params.republish_period, self._on_timer,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
 

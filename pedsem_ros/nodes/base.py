@@ -48,6 +48,8 @@ from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
+from ..conversions import cdr
+
 __all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory']
 
 Validator = Callable[[Any], 'str | None']
@@ -154,7 +156,8 @@ class PedsemNode(Node):
         self._io_lock = threading.Lock()
         self.input_counts: collections.Counter[str] = collections.Counter()
         self.output_counts: collections.Counter[str] = collections.Counter()
-        #: Objects told of every counted message: ``published(topic)`` and ``processed(topic)``.
+        #: Objects told of every counted message: ``published(topic)`` and ``processed(topic)``,
+        #: and of bytes a ``view`` subscription could not read: ``undecodable(topic, type, error)``.
         self.io_listeners: list[Any] = []
         self.subscribed_topics: list[str] = []
         self._reliable_inputs = bool(reliable_inputs)
@@ -197,12 +200,19 @@ class PedsemNode(Node):
 
     # ---- message accounting -----------------------------------------------------------------
     def create_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
-                            qos_profile: QoSProfile | int, **kwargs: Any) -> Subscription:
+                            qos_profile: QoSProfile | int, *, view: bool = False, **kwargs: Any) -> Subscription:
         """``Node.create_subscription`` that counts processed messages per resolved topic.
 
         With ``reliable_inputs`` (set by ``pedsem replay``), a best-effort profile is made
         reliable and its history at least :data:`REPLAY_INPUT_DEPTH` deep, so that neither the
         middleware nor the reader's history drops a replayed message.
+
+        With ``view``, the subscription takes the serialized bytes and the callback gets a
+        read-only view of them from :mod:`pedsem_ros.conversions.cdr` (same field names, several
+        times cheaper than rclpy's message objects) for the types that module reads; a payload
+        in another CDR encapsulation is deserialised by rclpy. Bytes that are not a message of
+        the type are counted (``undecodable``), logged, reported to the ``io_listeners`` and
+        skipped: rclpy itself would drop them without a word.
         """
         if isinstance(qos_profile, QoSProfile) and self._reliable_inputs \
                 and qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT:
@@ -211,10 +221,28 @@ class PedsemNode(Node):
             qos_profile.depth = max(qos_profile.depth, REPLAY_INPUT_DEPTH)
         resolved = self.resolve_topic_name(topic)
         self.subscribed_topics.append(resolved)
+        if view:
+            type_name = cdr.type_name(msg_type)
+            read = cdr.view_reader(msg_type)
+            if read is None:
+                raise ValueError(f'no CDR view of {type_name}: subscribe to it without view=True')
+            kwargs['raw'] = True
+
+            def target(data: bytes) -> None:
+                try:
+                    msg = read(data)
+                except cdr.CdrError as err:
+                    self.count_error('undecodable', f'{resolved}: bytes that are not a {type_name} skipped: {err}')
+                    for listener in self.io_listeners:
+                        listener.undecodable(resolved, type_name, str(err))
+                    return
+                callback(msg)
+        else:
+            target = callback
 
         def counted(msg: Any) -> None:
             try:
-                callback(msg)
+                target(msg)
             finally:
                 with self._io_lock:
                     self.input_counts[resolved] += 1

@@ -216,7 +216,7 @@ class DetectorNode(PedsemNode):
         if p.use_laser_scan:
             self.create_subscription(LaserScan, topics.SCAN, self._on_scan, SENSOR_QOS)
         if p.use_point_cloud:
-            self.create_subscription(PointCloud2, topics.LIDAR_POINTS, self._on_points, SENSOR_QOS)
+            self.create_subscription(PointCloud2, topics.LIDAR_POINTS, self._on_points, SENSOR_QOS, view=True)
         if p.use_camera:
             self.create_subscription(CameraInfo, topics.CAMERA_INFO, self._on_camera_info, SENSOR_QOS)
             self.create_subscription(Image, topics.CAMERA_IMAGE, self._on_image, SENSOR_QOS)
@@ -373,7 +373,8 @@ class DetectorNode(PedsemNode):
         frame = self.params.base_frame
         for stamp, detections in released:
             header_stamp = to_time_msg(stamp)
-            self.pub_detections.publish(encode_detections(detections, frame_id=frame, stamp=header_stamp))
+            self.pub_detections.publish(encode_detections(detections, frame_id=frame, stamp=header_stamp,
+                                                         serialized=True))
             self.processed += 1
             if self.params.publish_markers:
                 self.pub_markers.publish(self._markers(detections, header_stamp))

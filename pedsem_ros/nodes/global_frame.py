@@ -76,10 +76,10 @@ class GlobalFrameNode(PedsemNode):
         self._last_input_wall = time.monotonic()
         self.published = 0
         self.pub = self.create_publisher(PointCloud2, topics.TRACKED_MAP, STREAM_QOS)
-        self.create_subscription(Odometry, topics.ODOM, self._on_odometry, SENSOR_QOS)
+        self.create_subscription(Odometry, topics.ODOM, self._on_odometry, SENSOR_QOS, view=True)
         self.create_subscription(PoseWithCovarianceStamped, topics.LOCALIZATION_POSE, self._on_localisation,
-                                 STREAM_QOS)
-        self.create_subscription(PointCloud2, topics.TRACKED, self._on_tracks, STREAM_QOS)
+                                 STREAM_QOS, view=True)
+        self.create_subscription(PointCloud2, topics.TRACKED, self._on_tracks, STREAM_QOS, view=True)
         self._idle_timer = self.create_timer(0.25, self._on_idle_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def reset(self) -> None:
@@ -153,7 +153,8 @@ class GlobalFrameNode(PedsemNode):
     # ------------------------------------------------------------------ output
     def _publish(self, released: list[Released]) -> None:
         for item in released:
-            self.pub.publish(encode_tracks(item.rows, frame_id=self.params.map_frame, stamp=to_time_msg(item.stamp)))
+            self.pub.publish(encode_tracks(item.rows, frame_id=self.params.map_frame, stamp=to_time_msg(item.stamp),
+                                           serialized=True))
             self.published += 1
         self._report_core_counts()
 

@@ -117,8 +117,8 @@ class TrackerNode(PedsemNode):
         self.processed = 0
         self.pub_tracks = self.create_publisher(PointCloud2, topics.TRACKED, STREAM_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, topics.TRACK_MARKERS, STREAM_QOS)
-        self.create_subscription(Odometry, topics.ODOM, self._on_odometry, SENSOR_QOS)
-        self.create_subscription(PointCloud2, topics.DETECTIONS, self._on_detections, STREAM_QOS)
+        self.create_subscription(Odometry, topics.ODOM, self._on_odometry, SENSOR_QOS, view=True)
+        self.create_subscription(PointCloud2, topics.DETECTIONS, self._on_detections, STREAM_QOS, view=True)
 
     def reset(self) -> None:
         """Drop every track, the odometry and the held detections (between replayed drives)."""
@@ -194,7 +194,8 @@ class TrackerNode(PedsemNode):
             return
         self.processed += 1
         header_stamp = to_time_msg(stamp)
-        self.pub_tracks.publish(encode_tracks(rows, frame_id=self.params.odom_frame, stamp=header_stamp))
+        self.pub_tracks.publish(encode_tracks(rows, frame_id=self.params.odom_frame, stamp=header_stamp,
+                                             serialized=True))
         if self.params.publish_markers:
             self.pub_markers.publish(self._markers(rows, header_stamp))
 

@@ -44,6 +44,8 @@ class Quiescence:
         self.nodes = [n for n in nodes if isinstance(n, PedsemNode)]
         self.ignore_topics = set(ignore_topics)
         self.spins = 0
+        #: ``(topic, type, error)`` of the first message a node could not decode, else None.
+        self.undecodable_input: tuple[str, str, str] | None = None
         # Subscriptions are made in the nodes' constructors: count them once, per topic.
         self._subscribers: dict[str, int] = collections.Counter(
             t for n in self.nodes for t in n.subscribed_topics if t not in self.ignore_topics)
@@ -78,6 +80,11 @@ class Quiescence:
                 self._outstanding[topic] = before - 1
                 if before == 1:
                     self._busy_topics -= 1
+
+    def undecodable(self, topic: str, type_name: str, error: str) -> None:
+        """A node skipped bytes on ``topic`` that are not a ``type_name``: kept (the first) for the player."""
+        if self.undecodable_input is None:
+            self.undecodable_input = (topic, type_name, error)
 
     @property
     def quiescent(self) -> bool:

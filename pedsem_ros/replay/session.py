@@ -27,9 +27,11 @@ import rclpy.logging
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import PointCloud2
 
 from .. import topics
 from ..bag import BagError, BagReader, message_class
+from ..conversions.cdr import CdrError, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
 from ..nodes.base import PedsemNode
 from .engine import Quiescence, ReplayStall
@@ -45,6 +47,14 @@ REPLAY_DOMAINS = range(201, 233)
 
 #: Seconds the graph may stay busy with one replayed message before its bytes are checked (s).
 DECODE_CHECK_AFTER = 2.0
+#: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
+_read_cloud = view_reader(PointCloud2)
+
+
+def _undecodable(message: Any, error: Any) -> ReplayInputError:
+    """The input error of a bag message whose bytes are not its type."""
+    return ReplayInputError(f'cannot decode the {message.msgtype} message on {message.topic!r} '
+                            f'at {message.t_ns * 1e-9:.3f} s: {error}')
 
 
 @dataclasses.dataclass
@@ -316,11 +326,11 @@ class ReplaySession:
                     # changes nothing. Track messages of several bags are renumbered: decoded.
                     raw = set() if reader.is_ros1 else {
                         t for t, target in plan.play.items()
-                        if not (target == topics.COMPLETED_TRACKS and len(self.plans) > 1)}
+                        if not (target == topics.COMPLETED_TRACKS and len(self.plans) > 1)} | truth_topics
                     for message in reader.messages(topics=wanted, raw=raw):
                         if message.topic in truth_topics:
                             self.ground_truth_frames.setdefault(plan.ground_truth[message.topic], []).append(
-                                ground_truth_frame(message.msg))
+                                ground_truth_frame(self._truth_message(message)))
                             continue
                         if next_tick is None or message.t_ns >= next_tick:
                             player.publish_clock(message.t_ns)
@@ -342,16 +352,29 @@ class ReplaySession:
         progress.finish(f'replayed {done} messages, {sim_seconds:.1f} s of data')
         return sim_seconds
 
-    def _wait_after_publish(self, executor: Executor, quiescence: Quiescence, message: Any) -> None:
-        """Wait until the graph has processed ``message``; a message rclpy cannot decode is an input error.
+    @staticmethod
+    def _truth_message(message: Any) -> Any:
+        """A ground-truth cloud of the bag as a message or a CDR view (stored bytes are read directly)."""
+        if not isinstance(message.msg, bytes):
+            return message.msg
+        try:
+            return _read_cloud(message.msg)
+        except CdrError as err:
+            raise _undecodable(message, err) from err
 
-        A subscription drops CDR bytes it cannot deserialise without a word, so the graph would
-        wait for it until the stall timeout. When the graph is still busy after
+    def _wait_after_publish(self, executor: Executor, quiescence: Quiescence, message: Any) -> None:
+        """Wait until the graph has processed ``message``; a message that cannot be decoded is an input error.
+
+        A node's ``view`` subscription reports bytes it cannot read (the ledger keeps the
+        first). A plain subscription drops CDR bytes rclpy cannot deserialise without a word, so
+        the graph would wait for it until the stall timeout: when the graph is still busy after
         :data:`DECODE_CHECK_AFTER` seconds, the bytes are decoded here once, to say what is wrong.
         """
         first = min(DECODE_CHECK_AFTER, self.options.stall_timeout)
         try:
             quiescence.wait(executor, timeout=first)
+            if quiescence.undecodable_input is not None:
+                raise _undecodable(message, quiescence.undecodable_input[2])
             return
         except ReplayStall:
             if isinstance(message.msg, bytes):
@@ -359,8 +382,7 @@ class ReplaySession:
                 try:
                     deserialize_message(message.msg, cls)
                 except Exception as err:  # noqa: BLE001 - any failure of the decoder is the same finding
-                    raise ReplayInputError(f'cannot decode the {message.msgtype} message on {message.topic!r} '
-                                           f'at {message.t_ns * 1e-9:.3f} s: {err}') from err
+                    raise _undecodable(message, err) from err
         quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - first))
 
     def _renumber_tracks(self, bag_index: int, msg: Any) -> Any:

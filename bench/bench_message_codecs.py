@@ -1,0 +1,115 @@
+"""What a message costs in Python: rclpy's message objects against the CDR views, side by side.
+
+    .venv/bin/python bench/bench_message_codecs.py [--n 5000]
+
+Prints, per message type of the graph's hot topics, the time to turn received bytes into
+something a callback reads (rclpy ``deserialize_message`` vs :mod:`pedsem_ros.conversions.cdr`),
+the time to produce the bytes a publisher sends (``encode_tracks`` + ``serialize_message`` vs
+``encode_tracks(serialized=True)``), and one publish-to-callback hop between two nodes in one
+process on the events executor, with a message-object subscription and with a ``view``
+subscription. All in one run, so the ratios hold whatever the machine's speed that minute.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import rclpy  # noqa: E402
+from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import PointCloud2  # noqa: E402
+
+from pedsem_ros.conversions import cdr  # noqa: E402
+from pedsem_ros.conversions.encoding import TRACK_DTYPE, encode_tracks  # noqa: E402
+from pedsem_ros.conversions.time import to_time_msg  # noqa: E402
+from pedsem_ros.nodes.base import PedsemNode  # noqa: E402
+
+
+def per_call_us(function, n: int) -> float:
+    start = time.perf_counter()
+    for _ in range(n):
+        function()
+    return 1e6 * (time.perf_counter() - start) / n
+
+
+def hop_us(kind: type, message, view: bool, n: int, domain_id: int) -> float:
+    """Publish the message's bytes and spin until the other node's callback has run, n times."""
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        source, sink = PedsemNode('codec_source', context=context), PedsemNode('codec_sink', context=context)
+        got = [0]
+        publisher = source.create_publisher(kind, 'codec_bench', 100)
+        sink.create_subscription(kind, 'codec_bench', lambda msg: got.__setitem__(0, got[0] + 1), 100, view=view)
+        executor = EventsExecutor(context=context)
+        executor.add_node(source)
+        executor.add_node(sink)
+        deadline = time.monotonic() + 10.0
+        while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        data = serialize_message(message)
+        start = time.perf_counter()
+        for i in range(n):
+            publisher.publish(data)
+            while got[0] <= i:
+                executor.spin_once(timeout_sec=0.01)
+        elapsed = time.perf_counter() - start
+        executor.shutdown()
+        source.destroy_node()
+        sink.destroy_node()
+        return 1e6 * elapsed / n
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--n', type=int, default=5000, help='repetitions per figure')
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    odometry = Odometry()
+    odometry.header.frame_id, odometry.child_frame_id = 'odom', 'base_link'
+    odometry.pose.covariance = rng.normal(size=36)
+    pose = PoseWithCovarianceStamped()
+    pose.header.frame_id = 'map'
+    tracks = np.zeros(8, TRACK_DTYPE)       # a typical tracked-pedestrians message
+    tracks['x'] = rng.normal(size=8)
+    stamp = to_time_msg(12.5)
+    cloud = encode_tracks(tracks, stamp=stamp)
+    cases = (('nav_msgs/Odometry', Odometry, odometry, cdr.decode_odometry),
+             ('geometry_msgs/PoseWithCovarianceStamped', PoseWithCovarianceStamped, pose,
+              cdr.decode_pose_with_covariance_stamped),
+             ('PointCloud2 (8 tracked pedestrians)', PointCloud2, cloud, cdr.decode_pointcloud2))
+    print(f'{"decode the received bytes":42s} {"rclpy object":>14s} {"CDR view":>10s} {"ratio":>7s}')
+    for name, kind, message, decode in cases:
+        data = serialize_message(message)
+        slow = per_call_us(lambda: deserialize_message(data, kind), args.n)
+        fast = per_call_us(lambda: decode(data), args.n)
+        print(f'{name:42s} {slow:11.1f} us {fast:7.1f} us {slow / fast:6.1f}x')
+    slow = per_call_us(lambda: serialize_message(encode_tracks(tracks, stamp=stamp)), args.n)
+    fast = per_call_us(lambda: encode_tracks(tracks, stamp=stamp, serialized=True), args.n)
+    print(f'{"encode 8 tracked pedestrians to bytes":42s} {slow:11.1f} us {fast:7.1f} us {slow / fast:6.1f}x')
+    print()
+    print(f'{"one hop, node to node (events executor)":42s} {"object sub":>14s} {"view sub":>10s} {"ratio":>7s}')
+    hops = max(500, args.n // 5)
+    for name, kind, message, _ in cases[::2]:
+        slow = hop_us(kind, message, False, hops, 231)
+        fast = hop_us(kind, message, True, hops, 232)
+        print(f'{name:42s} {slow:11.1f} us {fast:7.1f} us {slow / fast:6.1f}x')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

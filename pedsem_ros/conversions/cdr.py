@@ -1,0 +1,327 @@
+"""CDR bytes ⇄ the hot messages of the graph, without rclpy's Python message objects.
+
+rclpy turns every received message into Python objects, field by field: about 145 us for a
+``nav_msgs/Odometry`` and 90 us for a small ``PointCloud2`` on the 2-core development machine,
+where taking the bytes themselves costs about 20 us (``bench/bench_message_codecs.py``). The
+graph receives odometry at 50 Hz in two nodes and passes every detection and track message on
+as a ``PointCloud2``, so these conversions are a large share of a replay.
+
+:func:`decode_pointcloud2`, :func:`decode_odometry` and :func:`decode_pose_with_covariance_stamped`
+read the serialized bytes (plain CDR, either byte order) into light, read-only *views*: named
+tuples with the field names of the ROS message (``msg.header.stamp.sec``,
+``msg.pose.pose.position.x``, ``msg.fields[i].datatype`` ...), so code written for the message
+objects reads them unchanged. Covariances are numpy arrays, as in rclpy; a cloud's ``data`` is
+a ``memoryview`` of the received bytes. :func:`encode_pointcloud2` writes a structured array
+straight to the bytes a ``PointCloud2`` publisher sends.
+
+A payload in another encapsulation (XCDR2, parameter lists) raises :class:`CdrUnsupported`:
+the caller falls back to rclpy's deserialisation. Malformed bytes raise :class:`CdrError`.
+The layout is checked against rclpy's own serialisation in ``test/test_conversions_cdr.py``.
+"""
+from __future__ import annotations
+
+import functools
+import struct
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+__all__ = ['CdrError', 'CdrUnsupported', 'Time', 'Header', 'PointField', 'PointCloud2', 'Point', 'Quaternion',
+           'Pose', 'PoseWithCovariance', 'Vector3', 'Twist', 'TwistWithCovariance', 'Odometry',
+           'PoseWithCovarianceStamped', 'decode_pointcloud2', 'decode_odometry',
+           'decode_pose_with_covariance_stamped', 'encode_pointcloud2', 'DECODERS', 'type_name', 'view_reader']
+
+
+class CdrError(ValueError):
+    """The bytes are not a well-formed serialized message of the expected type."""
+
+
+class CdrUnsupported(CdrError):
+    """The payload uses an encapsulation this module does not read (decode it with rclpy)."""
+
+
+class Time(NamedTuple):
+    sec: int
+    nanosec: int
+
+
+class Header(NamedTuple):
+    stamp: Time
+    frame_id: str
+
+
+class PointField(NamedTuple):
+    name: str
+    offset: int
+    datatype: int
+    count: int
+
+
+class PointCloud2(NamedTuple):
+    header: Header
+    height: int
+    width: int
+    fields: tuple[PointField, ...]
+    is_bigendian: bool
+    point_step: int
+    row_step: int
+    data: memoryview
+    is_dense: bool
+
+
+class Point(NamedTuple):
+    x: float
+    y: float
+    z: float
+
+
+class Quaternion(NamedTuple):
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class Pose(NamedTuple):
+    position: Point
+    orientation: Quaternion
+
+
+class PoseWithCovariance(NamedTuple):
+    pose: Pose
+    covariance: np.ndarray
+
+
+class Vector3(NamedTuple):
+    x: float
+    y: float
+    z: float
+
+
+class Twist(NamedTuple):
+    linear: Vector3
+    angular: Vector3
+
+
+class TwistWithCovariance(NamedTuple):
+    twist: Twist
+    covariance: np.ndarray
+
+
+class Odometry(NamedTuple):
+    header: Header
+    child_frame_id: str
+    pose: PoseWithCovariance
+    twist: TwistWithCovariance
+
+
+class PoseWithCovarianceStamped(NamedTuple):
+    header: Header
+    pose: PoseWithCovariance
+
+
+_CDR_BE, _CDR_LE = b'\x00\x00', b'\x00\x01'
+# Byte order -> compiled formats.
+_U32 = {'<': struct.Struct('<I'), '>': struct.Struct('>I')}
+_STAMP = {'<': struct.Struct('<iI'), '>': struct.Struct('>iI')}
+_CLOUD_SIZE = {'<': struct.Struct('<II'), '>': struct.Struct('>II')}     # height, width
+_FIELD_TAIL = {'<': struct.Struct('<IB3xI'), '>': struct.Struct('>IB3xI')}  # offset, datatype, count
+_STEPS = {'<': struct.Struct('<III'), '>': struct.Struct('>III')}        # point_step, row_step, n data
+_POSE_TWIST = {'<': struct.Struct('<7d36d6d36d'), '>': struct.Struct('>7d36d6d36d')}  # Odometry
+_POSE_COVARIANCE = {'<': struct.Struct('<7d36d'), '>': struct.Struct('>7d36d')}
+
+
+class _Reader:
+    """A cursor over CDR bytes; alignment is relative to the end of the 4-byte encapsulation."""
+
+    __slots__ = ('buf', 'pos', 'order')
+
+    def __init__(self, data: bytes | memoryview) -> None:
+        buf = memoryview(data).cast('B') if not isinstance(data, bytes) else memoryview(data)
+        if len(buf) < 4:
+            raise CdrError(f'{len(buf)} bytes: too short for a CDR payload')
+        kind = bytes(buf[:2])
+        if kind == _CDR_LE:
+            self.order = '<'
+        elif kind == _CDR_BE:
+            self.order = '>'
+        else:
+            raise CdrUnsupported(f'encapsulation {kind.hex()} is not plain CDR')
+        self.buf = buf
+        self.pos = 4
+
+    def unpack(self, fmt: dict[str, struct.Struct], align: int) -> tuple:
+        self.pos += -(self.pos - 4) % align
+        s = fmt[self.order]
+        try:
+            values = s.unpack_from(self.buf, self.pos)
+        except struct.error as err:
+            raise CdrError(f'truncated at byte {self.pos}: {err}') from None
+        self.pos += s.size
+        return values
+
+    def string(self) -> str:
+        (n,) = self.unpack(_U32, 4)
+        end = self.pos + n
+        if n < 1 or end > len(self.buf) or self.buf[end - 1] != 0:
+            raise CdrError(f'bad string of length {n} at byte {self.pos}')
+        try:
+            text = bytes(self.buf[self.pos:end - 1]).decode('utf-8')
+        except UnicodeDecodeError as err:
+            raise CdrError(f'string at byte {self.pos} is not UTF-8: {err}') from None
+        self.pos = end
+        return text
+
+    def octets(self, n: int) -> memoryview:
+        end = self.pos + n
+        if end > len(self.buf):
+            raise CdrError(f'{n} bytes announced at byte {self.pos}, {len(self.buf) - self.pos} present')
+        view = self.buf[self.pos:end]
+        self.pos = end
+        return view
+
+    def header(self) -> Header:
+        sec, nanosec = self.unpack(_STAMP, 4)
+        return Header(Time(sec, nanosec), self.string())
+
+
+def _pose_with_covariance(values: tuple, start: int) -> PoseWithCovariance:
+    v = values
+    pose = Pose(Point(v[start], v[start + 1], v[start + 2]),
+                Quaternion(v[start + 3], v[start + 4], v[start + 5], v[start + 6]))
+    return PoseWithCovariance(pose, np.array(v[start + 7:start + 43]))
+
+
+def _point_fields(r: _Reader) -> tuple[PointField, ...]:
+    """The ``fields`` sequence at the cursor; a layout seen recently is matched byte for byte, not parsed."""
+    start = r.pos   # 4-aligned: the sequence's bytes do not depend on where it starts
+    for blob, fields in _RECENT_LAYOUTS:
+        if r.buf[start:start + len(blob)] == blob:
+            r.pos = start + len(blob)
+            return fields
+    (n_fields,) = r.unpack(_U32, 4)
+    if n_fields > len(r.buf):
+        raise CdrError(f'{n_fields} point fields announced in {len(r.buf)} bytes')
+    parsed = []
+    for _ in range(n_fields):
+        name = r.string()
+        offset, datatype, count = r.unpack(_FIELD_TAIL, 4)
+        parsed.append(PointField(name, offset, datatype, count))
+    fields = tuple(parsed)
+    _RECENT_LAYOUTS.insert(0, (bytes(r.buf[start:r.pos]), fields))
+    del _RECENT_LAYOUTS[_MAX_LAYOUTS:]
+    return fields
+
+
+#: (bytes, fields) of the point layouts decoded last; a stream's clouds share one layout.
+_RECENT_LAYOUTS: list[tuple[bytes, tuple[PointField, ...]]] = []
+_MAX_LAYOUTS = 8
+
+
+def decode_pointcloud2(data: bytes | memoryview) -> PointCloud2:
+    """Serialized ``sensor_msgs/PointCloud2`` -> :class:`PointCloud2` view (``data`` shares the bytes)."""
+    r = _Reader(data)
+    header = r.header()
+    height, width = r.unpack(_CLOUD_SIZE, 4)
+    fields = _point_fields(r)
+    (big,) = r.octets(1)
+    point_step, row_step, n_data = r.unpack(_STEPS, 4)
+    payload = r.octets(n_data)
+    (dense,) = r.octets(1)
+    return PointCloud2(header, height, width, fields, bool(big), point_step, row_step, payload, bool(dense))
+
+
+def decode_odometry(data: bytes | memoryview) -> Odometry:
+    """Serialized ``nav_msgs/Odometry`` -> :class:`Odometry` view."""
+    r = _Reader(data)
+    header = r.header()
+    child = r.string()
+    v = r.unpack(_POSE_TWIST, 8)
+    twist = Twist(Vector3(v[43], v[44], v[45]), Vector3(v[46], v[47], v[48]))
+    return Odometry(header, child, _pose_with_covariance(v, 0), TwistWithCovariance(twist, np.array(v[49:85])))
+
+
+def decode_pose_with_covariance_stamped(data: bytes | memoryview) -> PoseWithCovarianceStamped:
+    """Serialized ``geometry_msgs/PoseWithCovarianceStamped`` -> :class:`PoseWithCovarianceStamped` view."""
+    r = _Reader(data)
+    header = r.header()
+    v = r.unpack(_POSE_COVARIANCE, 8)
+    return PoseWithCovarianceStamped(header, _pose_with_covariance(v, 0))
+
+
+#: ROS type name -> decoder of its serialized bytes into a view.
+DECODERS = {
+    'sensor_msgs/msg/PointCloud2': decode_pointcloud2,
+    'nav_msgs/msg/Odometry': decode_odometry,
+    'geometry_msgs/msg/PoseWithCovarianceStamped': decode_pose_with_covariance_stamped,
+}
+
+
+def type_name(msg_type: type) -> str:
+    """``'pkg/msg/Name'`` of a generated ROS message class."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+def view_reader(msg_type: type) -> Callable[[bytes], Any] | None:
+    """``read(bytes)``: a view for plain CDR, rclpy's message object for other encapsulations.
+
+    None when this module has no view of ``msg_type``. ``read`` raises :class:`CdrError` for
+    bytes that are not a ``msg_type``.
+    """
+    decode = DECODERS.get(type_name(msg_type))
+    if decode is None:
+        return None
+
+    def read(data: bytes) -> Any:
+        try:
+            return decode(data)
+        except CdrUnsupported:
+            from rclpy.serialization import deserialize_message
+            return deserialize_message(data, msg_type)
+    return read
+
+
+# ---- encoding ------------------------------------------------------------------------------------
+def _string(text: str, pos: int) -> bytes:
+    """A CDR string (length with the NUL, bytes, NUL) written at ``pos``, with its alignment padding."""
+    raw = text.encode('utf-8') + b'\x00'
+    return b'\x00' * (-pos % 4) + struct.pack('<I', len(raw)) + raw
+
+
+@functools.lru_cache(maxsize=64)
+def _fields_blob(fields: tuple[tuple[str, int, int, int], ...]) -> bytes:
+    """The little-endian ``fields`` sequence, from a 4-aligned position (its bytes do not depend on it)."""
+    out = bytearray(struct.pack('<I', len(fields)))
+    for name, offset, datatype, count in fields:
+        out += _string(name, len(out))
+        out += b'\x00' * (-len(out) % 4) + struct.pack('<IB3xI', offset, datatype, count)
+    return bytes(out)
+
+
+def encode_pointcloud2(fields: tuple[tuple[str, int, int, int], ...], point_step: int, points: np.ndarray,
+                       frame_id: str, stamp: Any, height: int = 1, is_dense: bool = True) -> bytes:
+    """Little-endian CDR bytes of a ``PointCloud2`` holding ``points`` (packed rows of ``point_step`` bytes).
+
+    Args:
+        fields: ``(name, offset, datatype, count)`` per field, as in the message.
+        point_step: bytes per point; ``points`` must be a contiguous array of that itemsize.
+        frame_id, stamp: the header (``stamp`` has ``sec`` and ``nanosec``).
+        height: rows (1 for an unorganised cloud); the width is ``points.size // height``.
+    """
+    points = np.ascontiguousarray(points)
+    if points.dtype.itemsize != point_step:
+        raise CdrError(f'points have itemsize {points.dtype.itemsize}, point_step is {point_step}')
+    n = int(points.size)
+    width = n // height if height else 0
+    if height * width != n:
+        raise CdrError(f'{n} points do not make {height} rows')
+    out = bytearray(_CDR_LE + b'\x00\x00')
+    out += struct.pack('<iI', int(stamp.sec), int(stamp.nanosec))
+    out += _string(frame_id, len(out) - 4)
+    out += b'\x00' * (-(len(out) - 4) % 4) + struct.pack('<II', height, width)
+    out += _fields_blob(fields)
+    out += struct.pack('<B', 0)   # is_bigendian
+    out += b'\x00' * (-(len(out) - 4) % 4) + struct.pack('<III', point_step, point_step * width, n * point_step)
+    out += points.tobytes()
+    out += struct.pack('<B', 1 if is_dense else 0)
+    return bytes(out)

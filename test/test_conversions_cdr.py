@@ -1,0 +1,129 @@
+"""CDR views and the CDR cloud encoder, checked against rclpy's own (de)serialisation."""
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import PointCloud2
+
+from pedsem_ros.conversions import cdr
+from pedsem_ros.conversions.encoding import (DETECTION_DTYPE, TRACK_DTYPE, decode_tracks, encode_detections,
+                                             encode_tracks)
+from pedsem_ros.conversions.pointcloud import array_to_pointcloud2, pointcloud2_to_array
+from pedsem_ros.conversions.time import to_time_msg
+
+
+def _random_odometry(rng, frame_id, child):
+    msg = Odometry()
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child
+    msg.header.stamp.sec = int(rng.integers(0, 2 ** 31 - 1))
+    msg.header.stamp.nanosec = int(rng.integers(0, 10 ** 9))
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in rng.normal(size=3) * 100)
+    q.x, q.y, q.z, q.w = (float(v) for v in rng.normal(size=4))
+    t = msg.twist.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = (float(v) for v in rng.normal(size=6))
+    msg.pose.covariance = rng.normal(size=36)
+    msg.twist.covariance = rng.normal(size=36)
+    return msg
+
+
+def _same_odometry(view, msg):
+    assert view.header.stamp.sec == msg.header.stamp.sec and view.header.stamp.nanosec == msg.header.stamp.nanosec
+    assert view.header.frame_id == msg.header.frame_id and view.child_frame_id == msg.child_frame_id
+    for a, b in ((view.pose.pose.position, msg.pose.pose.position), (view.twist.twist.linear, msg.twist.twist.linear),
+                 (view.twist.twist.angular, msg.twist.twist.angular)):
+        assert (a.x, a.y, a.z) == (b.x, b.y, b.z)
+    qa, qb = view.pose.pose.orientation, msg.pose.pose.orientation
+    assert (qa.x, qa.y, qa.z, qa.w) == (qb.x, qb.y, qb.z, qb.w)
+    np.testing.assert_array_equal(view.pose.covariance, msg.pose.covariance)
+    np.testing.assert_array_equal(view.twist.covariance, msg.twist.covariance)
+
+
+@pytest.mark.parametrize('frame_id,child', [('odom', 'base_link'), ('', ''), ('o', 'bl'), ('odöm', 'x' * 13)])
+def test_odometry_view_equals_rclpy_for_every_string_alignment(frame_id, child):
+    """The frame-id lengths move the doubles' 8-byte alignment: each padding case decodes exactly."""
+    rng = np.random.default_rng(len(frame_id) * 31 + len(child))
+    for _ in range(5):
+        msg = _random_odometry(rng, frame_id, child)
+        _same_odometry(cdr.decode_odometry(serialize_message(msg)), msg)
+
+
+def test_big_endian_odometry_decodes():
+    """rosbags writes big-endian CDR on request; the view reads that byte order too."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    msg = _random_odometry(np.random.default_rng(3), 'odom', 'base_link')
+    little = store.deserialize_cdr(serialize_message(msg), 'nav_msgs/msg/Odometry')
+    big = store.serialize_cdr(little, 'nav_msgs/msg/Odometry', little_endian=False)
+    assert bytes(big[:2]) == b'\x00\x00'
+    _same_odometry(cdr.decode_odometry(bytes(big)), msg)
+
+
+def test_pose_with_covariance_stamped_view():
+    msg = PoseWithCovarianceStamped()
+    msg.header.frame_id = 'map'
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 123
+    msg.pose.pose.position.x, msg.pose.pose.position.y = 12.5, -3.25
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(0.3), math.cos(0.3)
+    msg.pose.covariance = np.arange(36, dtype=float)
+    view = cdr.decode_pose_with_covariance_stamped(serialize_message(msg))
+    assert view.header == cdr.Header(cdr.Time(7, 123), 'map')
+    assert view.pose.pose.position == cdr.Point(12.5, -3.25, 0.0)
+    assert view.pose.pose.orientation == cdr.Quaternion(0.0, 0.0, math.sin(0.3), math.cos(0.3))
+    np.testing.assert_array_equal(view.pose.covariance, np.arange(36.0))
+
+
+@pytest.mark.parametrize('frame_id', ['', 'b', 'base_link', 'a_longer_frame_name'])
+def test_pointcloud_view_decodes_to_the_same_array(frame_id):
+    rng = np.random.default_rng(len(frame_id))
+    dtype = np.dtype([('x', '<f4'), ('y', '<f4'), ('flag', 'u1'), ('id', '<u4'), ('v', '<f8', (2,))])
+    points = np.zeros(17, dtype)
+    for name in dtype.names:
+        points[name] = rng.normal(size=points[name].shape) * 10
+    msg = array_to_pointcloud2(points, frame_id=frame_id, stamp=to_time_msg(12.75), is_dense=False)
+    for _ in range(2):   # parsed, then matched against the remembered layout
+        view = cdr.decode_pointcloud2(serialize_message(msg))
+        assert view.header.frame_id == frame_id and (view.header.stamp.sec, view.header.stamp.nanosec) == (12, 75 * 10 ** 7)
+        assert (view.height, view.width, view.point_step, view.row_step) == (1, 17, msg.point_step, msg.row_step)
+        assert [tuple(f) for f in view.fields] == [(f.name, f.offset, f.datatype, f.count) for f in msg.fields]
+        assert view.is_dense is False and view.is_bigendian is False
+        np.testing.assert_array_equal(pointcloud2_to_array(view), pointcloud2_to_array(msg))
+
+
+def test_serialized_encoders_give_the_message_of_the_object_encoders():
+    rng = np.random.default_rng(5)
+    tracks = np.zeros(6, TRACK_DTYPE)
+    for name in TRACK_DTYPE.names:
+        tracks[name] = rng.integers(0, 50, size=6)
+    detections = np.zeros(0, DETECTION_DTYPE)   # an empty message too
+    for encode, rows, frame in ((encode_tracks, tracks, 'odom'), (encode_detections, detections, 'base_link')):
+        stamp = to_time_msg(1234.5678)
+        data = encode(rows, frame_id=frame, stamp=stamp, serialized=True)
+        assert isinstance(data, bytes)
+        assert deserialize_message(data, PointCloud2) == encode(rows, frame_id=frame, stamp=stamp)
+        other = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, 'sensor_msgs/msg/PointCloud2')  # as Foxglove
+        assert other.header.frame_id == frame and other.width == len(rows)
+    np.testing.assert_array_equal(decode_tracks(cdr.decode_pointcloud2(encode_tracks(tracks, serialized=True))),
+                                  tracks)
+
+
+@pytest.mark.parametrize('cut', [0, 3, 4, 9, 20, 60, -1])
+def test_truncated_or_garbage_bytes_raise_cdr_error(cut):
+    good = encode_tracks(np.zeros(3, TRACK_DTYPE), serialized=True)
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_pointcloud2(good[:cut])
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_odometry(serialize_message(Odometry())[:cut])
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_pointcloud2(b'\x00\x01\x00\x00' + b'\xff' * 7)
+
+
+def test_other_encapsulations_are_left_to_rclpy():
+    data = bytearray(serialize_message(Odometry()))
+    data[1] = 0x07   # XCDR2 little endian
+    with pytest.raises(cdr.CdrUnsupported):
+        cdr.decode_odometry(bytes(data))
