@@ -99,12 +99,13 @@ def se_kernel(a: np.ndarray, b: np.ndarray, length_scale: float, signal_var: flo
 
 
 def block_log_marginal_likelihood(X: np.ndarray, y: np.ndarray, log_params: np.ndarray,
-                                  eval_gradient: bool = True) -> tuple[float, np.ndarray]:
+                                  eval_gradient: bool = True, sqdist: np.ndarray | None = None) -> tuple[float, np.ndarray]:
     """Exact log marginal likelihood of one block and its gradient.
 
     Args:
         X: positions (n, 2), m. y: targets (n,).
         log_params: ``(log l, log sigma_y, log sigma_n)``.
+        sqdist: ``_sqdist(X, X)`` if the caller keeps it between evaluations (the optimiser does).
 
     Returns:
         ``(lml, d lml / d log_params)``; ``(-inf, zeros)`` if the covariance is not positive
@@ -112,8 +113,9 @@ def block_log_marginal_likelihood(X: np.ndarray, y: np.ndarray, log_params: np.n
     """
     ell, sy, sn = np.exp(log_params)
     n = len(y)
-    d2 = _sqdist(X, X)
-    kf = (sy * sy) * np.exp(d2 * (-0.5 / (ell * ell)))
+    d2 = _sqdist(X, X) if sqdist is None else sqdist
+    kf = np.exp(d2 * (-0.5 / (ell * ell)))
+    kf *= sy * sy
     K = kf.copy()
     K[np.diag_indices_from(K)] += sn * sn
     try:
@@ -125,17 +127,20 @@ def block_log_marginal_likelihood(X: np.ndarray, y: np.ndarray, log_params: np.n
     lml = -0.5 * float(y @ alpha) - float(np.log(np.diag(L)).sum()) - 0.5 * n * _LOG_2PI
     if not eval_gradient:
         return lml, np.zeros(3)
-    # Eq. (5.9): d lml / d theta = 0.5 tr((alpha alpha' - K^-1) dK/dtheta), K^-1 from the factor.
-    k_inv, info = lapack.dpotri(L, lower=1)
+    # Eq. (5.9): d lml / d theta = 0.5 tr((alpha alpha' - K^-1) dK/dtheta), with
+    # dK/dlog l = kf * d2 / l^2, dK/dlog sigma_y = 2 kf, dK/dlog sigma_n = 2 sigma_n^2 I.
+    # For a symmetric S, tr(alpha alpha' S) = alpha' S alpha and tr(K^-1 S) = 2 <low, S> - <diag, diag S>,
+    # with ``low`` the lower triangle of K^-1 that potri leaves (the factor's upper triangle is zero).
+    low, info = lapack.dpotri(L, lower=1)
     if info != 0:
         return -np.inf, np.zeros(3)
-    k_inv = np.tril(k_inv) + np.tril(k_inv, -1).T
-    W = np.outer(alpha, alpha) - k_inv
-    wk = W * kf
+    kd = kf * d2                                  # its diagonal is 0
+    low_flat = low.reshape(-1)
+    trace_inv = float(np.trace(low))
     grad = np.array([
-        0.5 * float(np.sum(wk * d2)) / (ell * ell),   # dK/dlog l = kf * d2 / l^2
-        float(np.sum(wk)),                             # dK/dlog sigma_y = 2 kf
-        (sn * sn) * float(np.trace(W)),               # dK/dlog sigma_n = 2 sigma_n^2 I
+        0.5 * (float(alpha @ (kd @ alpha)) - 2.0 * float(low_flat @ kd.reshape(-1))) / (ell * ell),
+        float(alpha @ (kf @ alpha)) - (2.0 * float(low_flat @ kf.reshape(-1)) - trace_inv * sy * sy),
+        (sn * sn) * (float(alpha @ alpha) - trace_inv),
     ])
     return lml, grad
 
@@ -542,11 +547,16 @@ class SparseGPRegressor:
 
     @staticmethod
     def composite_log_marginal_likelihood(log_params: np.ndarray, X: np.ndarray, y: np.ndarray,
-                                          blocks: list[np.ndarray], eval_gradient: bool = True) -> tuple[float, np.ndarray]:
-        """Sum over ``blocks`` of :func:`block_log_marginal_likelihood` (and of the gradients)."""
+                                          blocks: list[np.ndarray], eval_gradient: bool = True,
+                                          sqdists: list[np.ndarray] | None = None) -> tuple[float, np.ndarray]:
+        """Sum over ``blocks`` of :func:`block_log_marginal_likelihood` (and of the gradients).
+
+        ``sqdists``: the blocks' squared-distance matrices, kept by the caller between evaluations.
+        """
         total, grad = 0.0, np.zeros(3)
-        for idx in blocks:
-            value, g = block_log_marginal_likelihood(X[idx], y[idx], log_params, eval_gradient)
+        for k, idx in enumerate(blocks):
+            value, g = block_log_marginal_likelihood(X[idx], y[idx], log_params, eval_gradient,
+                                                     None if sqdists is None else sqdists[k])
             if not np.isfinite(value):
                 return -np.inf, np.zeros(3)
             total += value
@@ -577,8 +587,10 @@ class SparseGPRegressor:
         self.n_hyper_points_ = int(sum(len(b) for b in blocks))
         self.n_hyper_blocks_ = len(blocks)
         if self.optimize:
+            sqdists = [_sqdist(X[idx], X[idx]) for idx in blocks]   # fixed while the optimiser runs
+
             def negative(theta: np.ndarray) -> tuple[float, np.ndarray]:
-                value, grad = self.composite_log_marginal_likelihood(theta, X, y, blocks)
+                value, grad = self.composite_log_marginal_likelihood(theta, X, y, blocks, sqdists=sqdists)
                 if not np.isfinite(value):
                     return 1e300, np.zeros(3)
                 return -value, -grad
