@@ -9,6 +9,7 @@ back with shape ``(height, width)``, unorganised ones with shape ``(width,)``.
 from __future__ import annotations
 
 import functools
+from typing import Any, Sequence
 
 import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
@@ -31,9 +32,12 @@ _DATATYPE_TO_CODE = {
 _CODE_TO_DATATYPE = {v: k for k, v in _DATATYPE_TO_CODE.items()}
 
 
-def fields_to_dtype(fields: list, point_step: int, is_bigendian: bool) -> np.dtype:
+def fields_to_dtype(fields: Sequence[Any], point_step: int, is_bigendian: bool) -> np.dtype:
     """Build the structured dtype (with offsets and itemsize ``point_step``) of a cloud's fields."""
-    key = tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in fields)
+    if isinstance(fields, tuple) and all(isinstance(f, tuple) for f in fields):
+        key = fields   # a CDR view's fields are (name, offset, datatype, count) tuples already
+    else:
+        key = tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in fields)
     return _fields_to_dtype(key, int(point_step), bool(is_bigendian))
 
 
@@ -101,7 +105,7 @@ def _dtype_to_fields(dtype: np.dtype) -> tuple[tuple, int, bool]:
 
 def pointcloud2_to_array(msg: PointCloud2, native: bool = False) -> np.ndarray:
     """Decode a cloud into a structured array (see the module docstring for shapes)."""
-    dtype = fields_to_dtype(list(msg.fields), int(msg.point_step), bool(msg.is_bigendian))
+    dtype = fields_to_dtype(msg.fields, int(msg.point_step), bool(msg.is_bigendian))
     width, height = int(msg.width), int(msg.height)
     point_step, row_step = int(msg.point_step), int(msg.row_step)
     if point_step <= 0 and width * height > 0:
