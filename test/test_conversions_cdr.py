@@ -127,3 +127,14 @@ def test_other_encapsulations_are_left_to_rclpy():
     data[1] = 0x07   # XCDR2 little endian
     with pytest.raises(cdr.CdrUnsupported):
         cdr.decode_odometry(bytes(data))
+
+
+def test_view_reader_hands_other_encapsulations_to_the_deserializer():
+    from std_msgs.msg import String
+    seen = []
+    read = cdr.view_reader(Odometry, lambda data, kind: seen.append(kind) or 'rclpy object')
+    data = bytearray(serialize_message(Odometry()))
+    data[1] = 0x07
+    assert read(bytes(data)) == 'rclpy object' and seen == [Odometry]
+    assert isinstance(read(serialize_message(Odometry())), cdr.Odometry) and len(seen) == 1
+    assert cdr.view_reader(String, deserialize_message) is None

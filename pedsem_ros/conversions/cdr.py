@@ -262,11 +262,12 @@ def type_name(msg_type: type) -> str:
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
-def view_reader(msg_type: type) -> Callable[[bytes], Any] | None:
-    """``read(bytes)``: a view for plain CDR, rclpy's message object for other encapsulations.
+def view_reader(msg_type: type, deserialize: Callable[[bytes, type], Any]) -> Callable[[bytes], Any] | None:
+    """``read(bytes)``: a view for plain CDR, ``deserialize(bytes, msg_type)`` for other encapsulations.
 
-    None when this module has no view of ``msg_type``. ``read`` raises :class:`CdrError` for
-    bytes that are not a ``msg_type``.
+    ``deserialize`` is rclpy's ``deserialize_message`` (passed in: this module never imports
+    rclpy). None when this module has no view of ``msg_type``. ``read`` raises
+    :class:`CdrError` for bytes that are not a ``msg_type``.
     """
     decode = DECODERS.get(type_name(msg_type))
     if decode is None:
@@ -276,8 +277,7 @@ def view_reader(msg_type: type) -> Callable[[bytes], Any] | None:
         try:
             return decode(data)
         except CdrUnsupported:
-            from rclpy.serialization import deserialize_message
-            return deserialize_message(data, msg_type)
+            return deserialize(data, msg_type)
     return read
 
 

@@ -46,6 +46,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
 from ..conversions import cdr
@@ -223,7 +224,7 @@ class PedsemNode(Node):
         self.subscribed_topics.append(resolved)
         if view:
             type_name = cdr.type_name(msg_type)
-            read = cdr.view_reader(msg_type)
+            read = cdr.view_reader(msg_type, deserialize_message)
             if read is None:
                 raise ValueError(f'no CDR view of {type_name}: subscribe to it without view=True')
             kwargs['raw'] = True

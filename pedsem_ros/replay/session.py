@@ -48,7 +48,7 @@ REPLAY_DOMAINS = range(201, 233)
 #: Seconds the graph may stay busy with one replayed message before its bytes are checked (s).
 DECODE_CHECK_AFTER = 2.0
 #: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
-_read_cloud = view_reader(PointCloud2)
+_read_cloud = view_reader(PointCloud2, deserialize_message)
 
 
 def _undecodable(message: Any, error: Any) -> ReplayInputError:
