@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from ..bag import BagWriter
 from ..nodes.base import PedsemNode
@@ -12,13 +12,17 @@ __all__ = ['RecorderNode']
 
 
 class RecorderNode(PedsemNode):
-    """Subscribes raw (no deserialisation) and records with the node clock (sim time in replay)."""
+    """Subscribes raw (no deserialisation) and records each message at ``clock_ns()`` (ns).
+
+    ``clock_ns`` defaults to the node clock; ``pedsem replay`` passes the player's simulated time.
+    """
 
     NODE_NAME = 'recorder'
 
     def __init__(self, path: str | Path, topics: Iterable[tuple[str, str, type]], latched: Iterable[str] = (),
-                 **kwargs: Any) -> None:
+                 clock_ns: Callable[[], int] | None = None, **kwargs: Any) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
+        self._clock_ns = clock_ns if clock_ns is not None else lambda: self.get_clock().now().nanoseconds
         topics = list(topics)
         self._writer = BagWriter(path, storage='mcap', latched=[self.resolve_topic_name(t) for t in latched])
         self.recorded = 0
@@ -31,7 +35,7 @@ class RecorderNode(PedsemNode):
         def record(data: bytes) -> None:
             if self._writer is None:
                 return
-            self._writer.write_raw(topic, msgtype, data, self.get_clock().now().nanoseconds)
+            self._writer.write_raw(topic, msgtype, data, self._clock_ns())
             self.recorded += 1
         return record
 

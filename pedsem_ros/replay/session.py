@@ -226,8 +226,9 @@ class ReplaySession:
                 nodes.append(node)
                 self.roles[role] = node
             graph_topics = sorted({t for plan in self.plans for t in plan.types.items()})
+            # The player makes simulated time and the recorder stamps with it: neither listens to
+            # /clock (each listener costs a delivery per tick); the graph's nodes do.
             player = BagPlayerNode(context=context, track_topics=frozenset({topics.COMPLETED_TRACKS}),
-                                   parameter_overrides=[Parameter('use_sim_time', value=True)],
                                    start_parameter_services=False)
             for topic, msgtype in graph_topics:
                 player.publisher_for(topic, message_class(msgtype))
@@ -239,9 +240,8 @@ class ReplaySession:
                         if pub.topic_name not in ('/rosout', '/parameter_events'):
                             recorded.append((pub.topic_name, _msgtype(pub.msg_type), pub.msg_type))
                 recorder = RecorderNode(work / 'bag', sorted(set(recorded), key=lambda r: r[0]),
-                                        latched=_latched_topics(nodes),
-                                        context=context, parameter_overrides=[Parameter('use_sim_time', value=True)],
-                                        start_parameter_services=False)
+                                        latched=_latched_topics(nodes), clock_ns=lambda: player.clock_ns or 0,
+                                        context=context, start_parameter_services=False)
             everyone = nodes + [player] + ([recorder] if recorder else [])
             executor = self._make_executor(context)
             for node in everyone:
