@@ -87,7 +87,8 @@ def test_pointcloud_view_decodes_to_the_same_array(frame_id):
     msg = array_to_pointcloud2(points, frame_id=frame_id, stamp=to_time_msg(12.75), is_dense=False)
     for _ in range(2):   # parsed, then matched against the remembered layout
         view = cdr.decode_pointcloud2(serialize_message(msg))
-        assert view.header.frame_id == frame_id and (view.header.stamp.sec, view.header.stamp.nanosec) == (12, 75 * 10 ** 7)
+        assert view.header.frame_id == frame_id
+        assert (view.header.stamp.sec, view.header.stamp.nanosec) == (12, 75 * 10 ** 7)
         assert (view.height, view.width, view.point_step, view.row_step) == (1, 17, msg.point_step, msg.row_step)
         assert [tuple(f) for f in view.fields] == [(f.name, f.offset, f.datatype, f.count) for f in msg.fields]
         assert view.is_dense is False and view.is_bigendian is False

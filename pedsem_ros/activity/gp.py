@@ -98,8 +98,8 @@ def se_kernel(a: np.ndarray, b: np.ndarray, length_scale: float, signal_var: flo
     return signal_var * np.exp(_sqdist(a, b) * (-0.5 / (length_scale * length_scale)))
 
 
-def block_log_marginal_likelihood(X: np.ndarray, y: np.ndarray, log_params: np.ndarray,
-                                  eval_gradient: bool = True, sqdist: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+def block_log_marginal_likelihood(X: np.ndarray, y: np.ndarray, log_params: np.ndarray, eval_gradient: bool = True,
+                                  sqdist: np.ndarray | None = None) -> tuple[float, np.ndarray]:
     """Exact log marginal likelihood of one block and its gradient.
 
     Args:

@@ -195,8 +195,8 @@ def _pose_with_covariance(values: tuple, start: int) -> PoseWithCovariance:
 def _point_fields(r: _Reader) -> tuple[PointField, ...]:
     """The ``fields`` sequence at the cursor; a layout seen recently is matched byte for byte, not parsed."""
     start = r.pos   # 4-aligned: the sequence's bytes do not depend on where it starts
-    for blob, fields in _RECENT_LAYOUTS:
-        if r.buf[start:start + len(blob)] == blob:
+    for order, blob, fields in _RECENT_LAYOUTS:
+        if order == r.order and r.buf[start:start + len(blob)] == blob:
             r.pos = start + len(blob)
             return fields
     (n_fields,) = r.unpack(_U32, 4)
@@ -208,13 +208,13 @@ def _point_fields(r: _Reader) -> tuple[PointField, ...]:
         offset, datatype, count = r.unpack(_FIELD_TAIL, 4)
         parsed.append(PointField(name, offset, datatype, count))
     fields = tuple(parsed)
-    _RECENT_LAYOUTS.insert(0, (bytes(r.buf[start:r.pos]), fields))
+    _RECENT_LAYOUTS.insert(0, (r.order, bytes(r.buf[start:r.pos]), fields))
     del _RECENT_LAYOUTS[_MAX_LAYOUTS:]
     return fields
 
 
-#: (bytes, fields) of the point layouts decoded last; a stream's clouds share one layout.
-_RECENT_LAYOUTS: list[tuple[bytes, tuple[PointField, ...]]] = []
+#: (byte order, bytes, fields) of the point layouts decoded last; a stream's clouds share one layout.
+_RECENT_LAYOUTS: list[tuple[str, bytes, tuple[PointField, ...]]] = []
 _MAX_LAYOUTS = 8
 
 

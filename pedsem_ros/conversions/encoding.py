@@ -87,7 +87,8 @@ def _decode(msg: PointCloud2, dtype: np.dtype, what: str) -> np.ndarray:
     return out
 
 
-def encode_detections(detections: np.ndarray, frame_id: str = 'base_link', stamp=None, serialized: bool = False) -> Encoded:
+def encode_detections(detections: np.ndarray, frame_id: str = 'base_link', stamp=None,
+                      serialized: bool = False) -> Encoded:
     """Detections (:data:`DETECTION_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
     return _encode(detections, DETECTION_DTYPE, frame_id, stamp, serialized)
 
@@ -97,7 +98,8 @@ def decode_detections(msg: PointCloud2) -> np.ndarray:
     return _decode(msg, DETECTION_DTYPE, 'detections')
 
 
-def encode_tracks(tracks: np.ndarray, frame_id: str = 'odom', stamp=None, serialized: bool = False) -> Encoded:
+def encode_tracks(tracks: np.ndarray, frame_id: str = 'odom', stamp=None,
+                  serialized: bool = False) -> Encoded:
     """Tracked pedestrians (:data:`TRACK_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
     return _encode(tracks, TRACK_DTYPE, frame_id, stamp, serialized)
 
@@ -107,8 +109,10 @@ def decode_tracks(msg: PointCloud2) -> np.ndarray:
     return _decode(msg, TRACK_DTYPE, 'tracked pedestrians')
 
 
-def encode_completed_tracks(points: np.ndarray, frame_id: str = 'map', stamp=None, serialized: bool = False) -> Encoded:
-    """Completed-track rows (:data:`COMPLETED_TRACK_DTYPE`, grouped by track) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
+def encode_completed_tracks(points: np.ndarray, frame_id: str = 'map', stamp=None,
+                            serialized: bool = False) -> Encoded:
+    """Completed-track rows (:data:`COMPLETED_TRACK_DTYPE`, grouped by track) -> ``PointCloud2``
+    (CDR bytes with ``serialized``)."""
     return _encode(points, COMPLETED_TRACK_DTYPE, frame_id, stamp, serialized)
 
 
@@ -117,7 +121,8 @@ def decode_completed_tracks(msg: PointCloud2) -> np.ndarray:
     return _decode(msg, COMPLETED_TRACK_DTYPE, 'completed tracks')
 
 
-def encode_ground_truth(people: np.ndarray, frame_id: str = 'map', stamp=None, serialized: bool = False) -> Encoded:
+def encode_ground_truth(people: np.ndarray, frame_id: str = 'map', stamp=None,
+                        serialized: bool = False) -> Encoded:
     """Ground-truth people (:data:`GROUND_TRUTH_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
     return _encode(people, GROUND_TRUTH_DTYPE, frame_id, stamp, serialized)
 
