@@ -6,7 +6,8 @@ Targets (issue 7): the full sensor chain at least 10x real time; the 10-hour col
 (learner + mapper, from the bag to the written output) in under 2 minutes. Each replay is a
 ``pedsem replay`` session in this process, as ``make demo`` runs it. For comparison the sensor
 bag is also replayed with the laser scanner alone (the LIDAR cloud and the camera remapped away),
-in the same run. Every figure comes from the sessions' own timers (report.json).
+in the same run, and with the 4-layer LIDAR and the camera but no laser scanner (the paper's
+vehicle). Every figure comes from the sessions' own timers (report.json).
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from pedsem_ros.replay.session import ReplayOptions, ReplaySession  # noqa: E402
 
 LASER_ONLY = {'lidar/points': 'unused/lidar_points', 'camera/image_raw/compressed': 'unused/image',
               'camera/camera_info': 'unused/camera_info'}
+NO_LASER_SCANNER = {'scan': 'unused/scan'}   # the paper's vehicle: 4-layer LIDAR and camera
 
 
 def replay(bag: Path, out: Path, **kwargs) -> dict:
@@ -56,6 +58,8 @@ def main() -> int:
         bag = ROOT / 'bags' / 'demo_campus' / 'bag'
         results.append(('sensors: LIDAR + camera + laser', replay(bag, work / 'sensors_full')))
         results.append(('sensors: laser only', replay(bag, work / 'sensors_laser', remap=LASER_ONLY)))
+        results.append(('sensors: LIDAR + camera, no laser', replay(bag, work / 'sensors_lidar_camera',
+                                                                    remap=NO_LASER_SCANNER)))
         results.append(('sensors: full, no output bag', replay(bag, work / 'sensors_norecord', record=False)))
     if not args.skip_tracks:
         dataset = ensure_track_collection(ROOT / 'bags', log=print)
@@ -65,7 +69,7 @@ def main() -> int:
         print(line(name, report))
     print()
     for name, report in results:
-        if name.startswith('sensors: LIDAR'):
+        if name == 'sensors: LIDAR + camera + laser':
             rate = report['simulated_seconds'] / report['timings']['total_s']
             print(f'target: full sensor chain >= 10x real time: {rate:.1f}x -> {"met" if rate >= 10 else "NOT met"}')
         if name.startswith('tracks'):
