@@ -155,6 +155,19 @@ def test_two_bags_are_one_collection(small_dataset, tmp_path):
     assert _report(out)['counts']['tracks_total'] == 2 * single
 
 
+def test_both_executors_pace_the_replay_to_the_same_maps(small_dataset, tmp_path):
+    """The pacing waits on a future the ledger completes; the single-threaded executor honours it too."""
+    bag = str(small_dataset / 'bag')
+    outs = {}
+    for executor, domain in (('events', '65'), ('single', '66')):
+        outs[executor] = tmp_path / executor
+        assert pedsem(['replay', bag, '--out', str(outs[executor]), '--quiet', '--no-record', '--executor', executor,
+                       '--domain-id', domain]) == 0
+    assert _report(outs['events'])['counts'] == _report(outs['single'])['counts']
+    for name in ('path', 'sidewalk', 'crossing', 'entrance_exit'):
+        assert (outs['events'] / f'{name}.pgm').read_bytes() == (outs['single'] / f'{name}.pgm').read_bytes()
+
+
 def _report_counts_from_bag(dataset: Path) -> int:
     from pedsem_ros.conversions.encoding import decode_completed_tracks
     ids = set()

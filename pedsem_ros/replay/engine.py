@@ -21,6 +21,7 @@ import time
 from typing import Iterable
 
 from rclpy.executors import Executor
+from rclpy.task import Future
 
 from ..nodes.base import PedsemNode
 
@@ -50,6 +51,7 @@ class Quiescence:
         self._subscribers: dict[str, int] = collections.Counter(
             t for n in self.nodes for t in n.subscribed_topics if t not in self.ignore_topics)
         self._lock = threading.Lock()
+        self._idle: Future | None = None   # completed when the graph becomes quiescent
         with self._lock:
             for node in self.nodes:
                 node.io_listeners.append(self)
@@ -75,11 +77,16 @@ class Quiescence:
 
     def processed(self, topic: str) -> None:
         if topic in self._subscribers:
+            idle = None
             with self._lock:
                 before = self._outstanding[topic]
                 self._outstanding[topic] = before - 1
                 if before == 1:
                     self._busy_topics -= 1
+                    if self._busy_topics == 0:
+                        idle, self._idle = self._idle, None
+            if idle is not None:
+                idle.set_result(True)
 
     def undecodable(self, topic: str, type_name: str, error: str) -> None:
         """A node skipped bytes on ``topic`` that are not a ``type_name``: kept (the first) for the player."""
@@ -109,15 +116,25 @@ class Quiescence:
         """``{topic: (expected, processed)}`` for every topic that still has messages in flight."""
         return {t: (exp, got) for t, (exp, got) in self._counts().items() if got < exp}
 
-    def wait(self, executor: Executor, timeout: float = 60.0, step: float = 0.002) -> None:
-        """Spin ``executor`` until nothing is in flight; :class:`ReplayStall` after ``timeout`` s."""
+    def wait(self, executor: Executor, timeout: float = 60.0) -> None:
+        """Spin ``executor`` until nothing is in flight; :class:`ReplayStall` after ``timeout`` s.
+
+        The executor runs callbacks until a future completes, which :meth:`processed` completes
+        when the last busy topic becomes idle: one call into the executor, not one per callback.
+        """
         if self._busy_topics == 0:
             return
         deadline = time.monotonic() + timeout
         while self._busy_topics:
-            if time.monotonic() > deadline:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
                 detail = ', '.join(f'{t}: {got}/{exp}' for t, (exp, got) in sorted(self.missing().items()))
                 raise ReplayStall(f'the node graph stopped processing messages for {timeout:.0f} s '
                                   f'(processed/expected: {detail})')
-            executor.spin_once(timeout_sec=step)
+            idle = Future()
+            with self._lock:
+                if self._busy_topics == 0:
+                    return
+                self._idle = idle
+            executor.spin_until_future_complete(idle, timeout_sec=remaining)
             self.spins += 1
