@@ -23,10 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-import rclpy  # noqa: E402
 from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
@@ -35,6 +33,7 @@ from pedsem_ros.conversions import cdr  # noqa: E402
 from pedsem_ros.conversions.encoding import TRACK_DTYPE, encode_tracks  # noqa: E402
 from pedsem_ros.conversions.time import to_time_msg  # noqa: E402
 from pedsem_ros.nodes.base import PedsemNode  # noqa: E402
+from pedsem_ros.testing import RosHarness  # noqa: E402
 
 
 def per_call_us(function, n: int) -> float:
@@ -46,32 +45,22 @@ def per_call_us(function, n: int) -> float:
 
 def hop_us(kind: type, message, view: bool, n: int, domain_id: int) -> float:
     """Publish the message's bytes and spin until the other node's callback has run, n times."""
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    ros = RosHarness(domain_id, executor_class=EventsExecutor)
     try:
-        source, sink = PedsemNode('codec_source', context=context), PedsemNode('codec_sink', context=context)
+        source = ros.add(PedsemNode('codec_source', context=ros.context))
+        sink = ros.add(PedsemNode('codec_sink', context=ros.context))
         got = [0]
         publisher = source.create_publisher(kind, 'codec_bench', 100)
         sink.create_subscription(kind, 'codec_bench', lambda msg: got.__setitem__(0, got[0] + 1), 100, view=view)
-        executor = EventsExecutor(context=context)
-        executor.add_node(source)
-        executor.add_node(sink)
-        deadline = time.monotonic() + 10.0
-        while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
+        ros.spin_until(lambda: publisher.get_subscription_count() >= 1, timeout=10.0)
         data = serialize_message(message)
         start = time.perf_counter()
         for i in range(n):
             publisher.publish(data)
-            while got[0] <= i:
-                executor.spin_once(timeout_sec=0.01)
-        elapsed = time.perf_counter() - start
-        executor.shutdown()
-        source.destroy_node()
-        sink.destroy_node()
-        return 1e6 * elapsed / n
+            ros.spin_until(lambda: got[0] > i, timeout=10.0)
+        return 1e6 * (time.perf_counter() - start) / n
     finally:
-        rclpy.try_shutdown(context=context)
+        ros.shutdown()
 
 
 def main() -> int:

@@ -24,6 +24,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
+from .conversions.cdr import type_name
+
 __all__ = ['BagError', 'BagMessage', 'BagWriter', 'BagReader', 'message_class', 'msgtype_of', 'rosbags_to_rclpy']
 
 _ROS2_TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -67,7 +69,7 @@ def msgtype_of(msg: Any) -> str:
     module = type(msg).__module__.split('.')
     if len(module) < 2 or module[1] != 'msg':
         raise BagError(f'{type(msg).__name__} is not a ROS message class')
-    return f'{module[0]}/msg/{type(msg).__name__}'
+    return type_name(type(msg))
 
 
 _ARRAY_CODES = {

@@ -27,14 +27,19 @@ def next_domain_id() -> int:
 
 
 class RosHarness:
-    """A private context and executor; create nodes with ``context=harness.context``."""
+    """A private context and executor; create nodes with ``context=harness.context``.
 
-    def __init__(self, domain_id: int | None = None, executor: Executor | None = None) -> None:
+    ``executor_class`` is called with ``context=``: ``SingleThreadedExecutor`` by default, or e.g.
+    ``rclpy.experimental.EventsExecutor``.
+    """
+
+    def __init__(self, domain_id: int | None = None,
+                 executor_class: Callable[..., Executor] = SingleThreadedExecutor) -> None:
         os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         self.domain_id = next_domain_id() if domain_id is None else domain_id
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)
-        self.executor = executor or SingleThreadedExecutor(context=self.context)
+        self.executor = executor_class(context=self.context)
         self._nodes: list[Node] = []
 
     def node(self, name: str, **kwargs: Any) -> Node:

@@ -299,29 +299,25 @@ def _fields_blob(fields: tuple[tuple[str, int, int, int], ...]) -> bytes:
 
 
 def encode_pointcloud2(fields: tuple[tuple[str, int, int, int], ...], point_step: int, points: np.ndarray,
-                       frame_id: str, stamp: Any, height: int = 1, is_dense: bool = True) -> bytes:
-    """Little-endian CDR bytes of a ``PointCloud2`` holding ``points`` (packed rows of ``point_step`` bytes).
+                       frame_id: str, stamp: Any, is_dense: bool = True) -> bytes:
+    """Little-endian CDR bytes of an unorganised ``PointCloud2`` holding ``points``.
 
     Args:
         fields: ``(name, offset, datatype, count)`` per field, as in the message.
-        point_step: bytes per point; ``points`` must be a contiguous array of that itemsize.
+        point_step: bytes per point; ``points`` must be an array of that itemsize.
         frame_id, stamp: the header (``stamp`` has ``sec`` and ``nanosec``).
-        height: rows (1 for an unorganised cloud); the width is ``points.size // height``.
     """
     points = np.ascontiguousarray(points)
     if points.dtype.itemsize != point_step:
         raise CdrError(f'points have itemsize {points.dtype.itemsize}, point_step is {point_step}')
-    n = int(points.size)
-    width = n // height if height else 0
-    if height * width != n:
-        raise CdrError(f'{n} points do not make {height} rows')
+    height, width = 1, int(points.size)
     out = bytearray(_CDR_LE + b'\x00\x00')
     out += struct.pack('<iI', int(stamp.sec), int(stamp.nanosec))
     out += _string(frame_id, len(out) - 4)
     out += b'\x00' * (-(len(out) - 4) % 4) + struct.pack('<II', height, width)
     out += _fields_blob(fields)
     out += struct.pack('<B', 0)   # is_bigendian
-    out += b'\x00' * (-(len(out) - 4) % 4) + struct.pack('<III', point_step, point_step * width, n * point_step)
+    out += b'\x00' * (-(len(out) - 4) % 4) + struct.pack('<III', point_step, point_step * width, point_step * width)
     out += points.tobytes()
     out += struct.pack('<B', 1 if is_dense else 0)
     return bytes(out)

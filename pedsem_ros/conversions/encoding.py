@@ -20,7 +20,7 @@ from ..core.records import (CAMERA_NO_VERDICT, CAMERA_REJECTED, CAMERA_VERIFIED,
                             GROUND_TRUTH_DTYPE, TRACK_CONFIRMED, TRACK_DTYPE, TRACK_ENDED, TRACK_TENTATIVE)
 from ..core.tracks import COMPLETED_TRACK_DTYPE
 from .cdr import CdrError, Time, encode_pointcloud2
-from .pointcloud import PointCloudError, array_to_pointcloud2, dtype_to_fields, pointcloud2_to_array
+from .pointcloud import PointCloudError, array_to_pointcloud2, dtype_to_fields, field_tuples, pointcloud2_to_array
 
 __all__ = [
     'EncodingError', 'DETECTION_DTYPE', 'TRACK_DTYPE', 'COMPLETED_TRACK_DTYPE', 'GROUND_TRUTH_DTYPE',
@@ -44,7 +44,7 @@ Encoded = Union[PointCloud2, bytes]
 @functools.lru_cache(maxsize=16)
 def _cdr_layout(dtype: np.dtype) -> tuple[tuple[tuple[str, int, int, int], ...], int]:
     fields, point_step, _ = dtype_to_fields(dtype)
-    return tuple((f.name, f.offset, f.datatype, f.count) for f in fields), point_step
+    return field_tuples(fields), point_step
 
 
 def _encode(points: np.ndarray, dtype: np.dtype, frame_id: str, stamp, serialized: bool = False) -> Encoded:

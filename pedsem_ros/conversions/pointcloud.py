@@ -15,7 +15,7 @@ import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
 
-__all__ = ['PointCloudError', 'fields_to_dtype', 'dtype_to_fields',
+__all__ = ['PointCloudError', 'field_tuples', 'fields_to_dtype', 'dtype_to_fields',
            'pointcloud2_to_array', 'array_to_pointcloud2', 'points_xyz']
 
 
@@ -32,13 +32,16 @@ _DATATYPE_TO_CODE = {
 _CODE_TO_DATATYPE = {v: k for k, v in _DATATYPE_TO_CODE.items()}
 
 
+def field_tuples(fields: Sequence[Any]) -> tuple[tuple[str, int, int, int], ...]:
+    """``(name, offset, datatype, count)`` of each ``PointField`` (hashable: a cache key)."""
+    if isinstance(fields, tuple) and all(isinstance(f, tuple) for f in fields):
+        return fields   # a CDR view's fields are such tuples already
+    return tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in fields)
+
+
 def fields_to_dtype(fields: Sequence[Any], point_step: int, is_bigendian: bool) -> np.dtype:
     """Build the structured dtype (with offsets and itemsize ``point_step``) of a cloud's fields."""
-    if isinstance(fields, tuple) and all(isinstance(f, tuple) for f in fields):
-        key = fields   # a CDR view's fields are (name, offset, datatype, count) tuples already
-    else:
-        key = tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in fields)
-    return _fields_to_dtype(key, int(point_step), bool(is_bigendian))
+    return _fields_to_dtype(field_tuples(fields), int(point_step), bool(is_bigendian))
 
 
 @functools.lru_cache(maxsize=256)

@@ -69,9 +69,8 @@ class CameraModel:
         object.__setattr__(self, 'd', d)
         object.__setattr__(self, 'width', int(self.width))
         object.__setattr__(self, 'height', int(self.height))
-        # base_link -> camera_optical, once: every projection needs it.
-        inverse = self.pose.inverse()
-        object.__setattr__(self, '_base_to_optical', (inverse.matrix().T, inverse.translation))
+        # base_link -> camera_optical, inverted once: every projection needs it.
+        object.__setattr__(self, '_optical_from_base', self.pose.inverse())
 
     @classmethod
     def from_camera_info(cls, k: Sequence[float], d: Sequence[float], width: int, height: int,
@@ -89,8 +88,7 @@ class CameraModel:
         Points with depth <= 0 (behind the camera) get NaN pixels.
         """
         pts = np.asarray(points_base, dtype=np.float64).reshape(-1, 3)
-        rotation_t, translation = self._base_to_optical
-        cam = pts @ rotation_t + translation    # = self.pose.inverse().apply(pts)
+        cam = self._optical_from_base.apply(pts)
         depth = cam[:, 2]
         uv = np.full((pts.shape[0], 2), np.nan)
         front = depth > 1e-6

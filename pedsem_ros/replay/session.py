@@ -31,7 +31,7 @@ from sensor_msgs.msg import PointCloud2
 
 from .. import topics
 from ..bag import BagError, BagReader, message_class
-from ..conversions.cdr import CdrError, view_reader
+from ..conversions.cdr import CdrError, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
 from ..nodes.base import PedsemNode
 from .engine import Quiescence, ReplayStall
@@ -238,7 +238,7 @@ class ReplaySession:
                 for node in nodes:
                     for pub in node.publishers:
                         if pub.topic_name not in ('/rosout', '/parameter_events'):
-                            recorded.append((pub.topic_name, _msgtype(pub.msg_type), pub.msg_type))
+                            recorded.append((pub.topic_name, type_name(pub.msg_type), pub.msg_type))
                 recorder = RecorderNode(work / 'bag', sorted(set(recorded), key=lambda r: r[0]),
                                         latched=_latched_topics(nodes), clock_ns=lambda: player.clock_ns or 0,
                                         context=context, start_parameter_services=False)
@@ -458,11 +458,6 @@ class ReplaySession:
         report = build_report(self, result, nodes, mode, files, work, sim_seconds)
         write_report(report, work)
         return report
-
-
-def _msgtype(cls: type) -> str:
-    module = cls.__module__.split('.')
-    return f'{module[0]}/msg/{cls.__name__}'
 
 
 def _latched_topics(nodes: Iterable[PedsemNode]) -> set[str]:
