@@ -8,7 +8,8 @@ A sampler thread reads the resident set size (``/proc/self/status``) once a seco
 ``pedsem replay`` runs in this process (without an output bag). The peak RSS of the play phase is
 printed at 1, 10, 30 and 60 simulated minutes, with the growth from minute 10 to the end, and the
 peak of the final learning and mapping separately. Completed tracks accumulate in the learner
-by design (one record per track); everything else must stay flat.
+by design (one record per track); everything else must stay flat. The learner's GP worker
+processes (docs/activity.md) are sampled too, as the summed RSS of this process's descendants.
 """
 from __future__ import annotations
 
@@ -28,12 +29,39 @@ os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 from pedsem_ros.replay.session import ReplayOptions, ReplaySession  # noqa: E402
 
 
-def rss_mib() -> float:
-    with open('/proc/self/status') as status:
-        for row in status:
-            if row.startswith('VmRSS:'):
-                return int(row.split()[1]) / 1024.0
+def rss_mib(pid: int | str = 'self') -> float:
+    """Resident set size of a process, MiB (NaN once it has gone)."""
+    try:
+        with open(f'/proc/{pid}/status') as status:
+            for row in status:
+                if row.startswith('VmRSS:'):
+                    return int(row.split()[1]) / 1024.0
+    except OSError:
+        pass
     return float('nan')
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process started below ``pid`` (the GP forkserver and its worker processes)."""
+    found: list[int] = []
+    try:
+        tasks = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return found
+    for task in tasks:
+        try:
+            with open(f'/proc/{pid}/task/{task}/children') as children:
+                for child in children.read().split():
+                    found.append(int(child))
+                    found.extend(descendants(int(child)))
+        except OSError:
+            continue
+    return found
+
+
+def helpers_rss_mib() -> float:
+    """Summed RSS of the helper processes, MiB (pages they share with each other count in each)."""
+    return sum(r for r in (rss_mib(pid) for pid in descendants(os.getpid())) if r == r)
 
 
 def main() -> int:
@@ -54,13 +82,15 @@ def main() -> int:
     out = Path(tempfile.mkdtemp(prefix='pedsem_soak_')) / 'out'
     session = ReplaySession(ReplayOptions(bags=[dataset / 'bag'], out=out, progress=False, record=False),
                             log=lambda text: None)
-    samples: list[tuple[float, float, float, str]] = []   # (wall s, simulated s, RSS MiB, phase)
+    # (wall s, simulated s, RSS of this process MiB, phase, RSS of its helper processes MiB)
+    samples: list[tuple[float, float, float, str, float]] = []
     done = threading.Event()
     started = time.monotonic()
 
     def sample() -> None:
         while not done.is_set():
-            samples.append((time.monotonic() - started, session.replayed_sim_s, rss_mib(), session.phase))
+            samples.append((time.monotonic() - started, session.replayed_sim_s, rss_mib(), session.phase,
+                            helpers_rss_mib()))
             done.wait(1.0)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -73,16 +103,21 @@ def main() -> int:
     print(f"replayed {report['simulated_seconds'] / 60:.1f} min of data in {report['timings']['total_s'] / 60:.1f} min "
           f"({report['simulated_seconds'] / report['timings']['total_s']:.2f}x real time); "
           f"{report['counts']['tracks_total']} completed tracks")
-    play = [(sim, rss) for _, sim, rss, phase in samples if phase == 'play']
+    play = [(sim, rss) for _, sim, rss, phase, _ in samples if phase == 'play']
     print('while playing: simulated minute   peak RSS so far (MiB)')
     for mark in [m for m in (1, 10, 30, 60) if m <= args.minutes]:
         during = [rss for sim, rss in play if sim <= 60.0 * mark]
         print(f'{mark:>30d}   {max(during):8.1f}')
     play_peak = max(rss for _, rss in play)
     print(f'{"end of play":>30s}   {play_peak:8.1f}')
-    learning = [rss for *_, rss, phase in samples if phase == 'learn_and_map']
+    learning = [rss for _, _, rss, phase, _ in samples if phase == 'learn_and_map']
     if learning:
         print(f'{"learning and mapping (peak)":>30s}   {max(learning):8.1f}')
+    helpers = [(phase, rss) for *_, phase, rss in samples]
+    for name in ('play', 'learn_and_map'):
+        during = [rss for phase, rss in helpers if phase == name]
+        if during:
+            print(f'GP worker processes (forkserver + workers), peak summed RSS during {name}: {max(during):.1f} MiB')
     if args.minutes >= 10:
         at10 = max(rss for sim, rss in play if sim <= 600.0)
         print(f'growth of the peak from minute 10 to the end of play: {play_peak - at10:+.1f} MiB '

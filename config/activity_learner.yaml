@@ -75,8 +75,10 @@ activity_learner_node:
     gp_variance_density: 1.5
     # a cell is observed when every GP variance is below this x its prior [1e-06 .. 1.0]
     observed_var_ratio: 0.5
-    # threads that learn and predict the three GPs [1 .. 64]
+    # threads or worker processes that learn and predict the three GPs [1 .. 64]
     n_jobs: 2
+    # where the GPs run: 'processes' (worker processes, in parallel and off the nodes' interpreter lock) or 'threads' (of this process) (read-only)
+    gp_backend: processes
     # BLAS threads while learning; 0: library default [0 .. 256]
     blas_threads: 1
     # seed of the GP subsampling and restarts [0 .. 2147483647]

@@ -8,7 +8,7 @@ Pipeline (tracks in ``map``):
 3. training tuples: those of cluster A, plus those of cluster B with the velocity turned by 180 deg
    (``v -> -v``; the speed is unchanged), so the model stands for both directions;
 4. three GP regressions on position (:mod:`.gp`): speed, ``v_x`` and ``v_y``, each with its own
-   hyperparameters (run concurrently in ``n_jobs`` threads);
+   hyperparameters (run concurrently by ``n_jobs`` threads or worker processes, :mod:`.workers`);
 5. per cell: ``speed_mean/var``, ``vx_mean/var``, ``vy_mean/var``, the circular mean and variance of
    the projected normal ``N((mu_vx, mu_vy), diag(var_vx, var_vy))`` (:mod:`.circular`), the count
    of distinct moving tracks through the cell (:mod:`.track_counts`) and ``observed`` (every
@@ -20,10 +20,11 @@ The layers are exactly those of the "Activity layers" table of docs/interfaces.m
 """
 from __future__ import annotations
 
-import contextlib
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -34,11 +35,7 @@ from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
 from .gp import SparseGPRegressor
 from .track_classification import TrackClass, TrackClassifier
 from .track_counts import track_counts
-
-try:  # threadpoolctl is a dependency of scikit-learn.
-    from threadpoolctl import threadpool_limits
-except ImportError:  # pragma: no cover - scikit-learn always brings it
-    threadpool_limits = None
+from .workers import BACKENDS, blas_limit, discard_process_pool, fit_gp, predict_gp, submit
 
 __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'ActivityModel', 'training_tuples']
 
@@ -63,12 +60,6 @@ def training_tuples(tracks: Sequence[Track], clusters: np.ndarray) -> tuple[np.n
     return xy, {'speed': np.hypot(v[:, 0], v[:, 1]), 'vx': v[:, 0], 'vy': v[:, 1]}
 
 
-def _blas_limit(threads: int | None):
-    if threads is None or threadpool_limits is None:
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=int(threads), user_api='blas')
-
-
 class ActivityModel:
     """Learn the activity layer from completed tracks (module docstring).
 
@@ -78,7 +69,10 @@ class ActivityModel:
         gp_params: keyword arguments of :class:`~pedsem_ros.activity.gp.SparseGPRegressor`, for
             all three GPs, or a mapping ``{'speed': {...}, 'vx': {...}, 'vy': {...}}``.
         observed_var_ratio: a cell is observed when each GP's variance is below ``ratio`` x its prior.
-        n_jobs: threads that fit and predict the three GPs concurrently.
+        n_jobs: threads or worker processes that fit and predict the three GPs concurrently.
+        backend: ``'threads'`` (of this process) or ``'processes'`` (the shared worker pool of
+            :mod:`.workers`: parallel on several cores, and off this process's interpreter lock).
+            Both give the same result.
         blas_threads: BLAS threads while learning (None leaves the library default). One thread
             per job avoids OpenBLAS oversubscription on small matrices.
         random_state: seed of the GPs' subsampling and restarts.
@@ -90,12 +84,14 @@ class ActivityModel:
 
     def __init__(self, classifier: TrackClassifier | None = None, distance_const: float = 1.0,
                  gp_params: Mapping[str, Any] | None = None, observed_var_ratio: float = 0.5,
-                 n_jobs: int = 2, blas_threads: int | None = 1, random_state: int = 0) -> None:
+                 n_jobs: int = 2, backend: str = 'threads', blas_threads: int | None = 1,
+                 random_state: int = 0) -> None:
         self.classifier = classifier
         self.distance_const = distance_const
         self.gp_params = gp_params
         self.observed_var_ratio = observed_var_ratio
         self.n_jobs = n_jobs
+        self.backend = backend
         self.blas_threads = blas_threads
         self.random_state = random_state
 
@@ -106,13 +102,30 @@ class ActivityModel:
         params.setdefault('random_state', self.random_state)
         return params
 
+    def _map_gps(self, function: Callable[..., Any], per_target: Sequence[tuple]) -> list[Any]:
+        """``function(*args, blas_threads)`` for each target's ``args``, by :attr:`backend`, in order."""
+        jobs = max(1, int(self.n_jobs))
+        if self.backend == 'processes':
+            try:
+                futures = [submit(jobs, function, *args, self.blas_threads) for args in per_target]
+                return [future.result() for future in futures]
+            except (BrokenProcessPool, OSError) as err:  # a worker died, or no process can start here
+                discard_process_pool()
+                warnings.warn(f'GP worker processes failed ({err!r}); learning in threads instead',
+                              RuntimeWarning, stacklevel=3)
+        # BLAS limits are per process: set once around the threads, not by each thread.
+        with blas_limit(self.blas_threads), ThreadPoolExecutor(max_workers=jobs) as pool:
+            return list(pool.map(lambda args: function(*args, None), per_target))
+
     def fit(self, tracks: Sequence[Track]) -> 'ActivityModel':
         """Classify, cluster and learn the three GPs from ``tracks`` (in ``map``)."""
         start = time.perf_counter()
         if not (0.0 < self.observed_var_ratio <= 1.0):
             raise ActivityModelError('observed_var_ratio must be in (0, 1]')
+        if self.backend not in BACKENDS:
+            raise ActivityModelError(f'backend must be one of {BACKENDS}, not {self.backend!r}')
         classifier = self.classifier if self.classifier is not None else TrackClassifier()
-        with _blas_limit(self.blas_threads):
+        with blas_limit(self.blas_threads):
             self.track_features_ = classifier.features(tracks)
             self.track_classes_ = classifier.classify_features(self.track_features_)
             moving = [t for t, c in zip(tracks, self.track_classes_) if c == TrackClass.MOVING]
@@ -123,13 +136,8 @@ class ActivityModel:
             self.clusters_ = self.clustering_.labels_
             X, targets = training_tuples(moving, self.clusters_)
             self.n_tuples_ = len(X)
-
-            def fit_one(target: str) -> SparseGPRegressor:
-                return SparseGPRegressor(**self._gp_kwargs(target)).fit(X, targets[target])
-
-            with ThreadPoolExecutor(max_workers=max(1, int(self.n_jobs))) as pool:
-                fitted = list(pool.map(fit_one, GP_TARGETS))
-        self.gps_ = dict(zip(GP_TARGETS, fitted))
+        fitted = self._map_gps(fit_gp, [(X, targets[target], self._gp_kwargs(target)) for target in GP_TARGETS])
+        self.gps_: dict[str, SparseGPRegressor] = dict(zip(GP_TARGETS, fitted))
         self.fit_seconds_ = time.perf_counter() - start
         return self
 
@@ -137,9 +145,8 @@ class ActivityModel:
     def predict_layers(self, geometry: GridGeometry) -> GridMap:
         """The activity layers (:data:`ACTIVITY_LAYERS`) on ``geometry`` (in the tracks' frame)."""
         start = time.perf_counter()
-        with _blas_limit(self.blas_threads):
-            with ThreadPoolExecutor(max_workers=max(1, int(self.n_jobs))) as pool:
-                results = list(pool.map(lambda target: self.gps_[target].predict_grid(geometry), GP_TARGETS))
+        results = self._map_gps(predict_gp, [(self.gps_[target], geometry) for target in GP_TARGETS])
+        with blas_limit(self.blas_threads):
             grid = GridMap(geometry)
             for target, (mean, var) in zip(GP_TARGETS, results):
                 grid[f'{target}_mean'] = mean
@@ -165,7 +172,7 @@ class ActivityModel:
         """GP means and latent variances (``<target>_mean``, ``<target>_var``), the direction
         (``direction_mean``, ``direction_var``) and ``observed`` at positions ``xy`` (n, 2) in ``map``."""
         out: dict[str, np.ndarray] = {}
-        with _blas_limit(self.blas_threads):
+        with blas_limit(self.blas_threads):
             for target in GP_TARGETS:
                 mean, var = self.gps_[target].predict(xy)
                 out[f'{target}_mean'] = mean

@@ -46,6 +46,7 @@ from pedsem_ros.activity.activity_model import ACTIVITY_LAYERS, ActivityModel, A
 from pedsem_ros.activity.clustering import ClusteringError
 from pedsem_ros.activity.gp import GPError
 from pedsem_ros.activity.track_classification import TrackClassifier
+from pedsem_ros.activity.workers import BACKENDS, shutdown_process_pool, warm_up_process_pool
 from pedsem_ros.conversions.encoding import EncodingError, decode_completed_tracks, encode_grid_layers
 from pedsem_ros.conversions.markers import arrows, marker_array
 from pedsem_ros.conversions.occupancy import grid_to_occupancy_msg
@@ -57,6 +58,12 @@ from pedsem_ros.nodes.qos import MAP_QOS, TRACKS_QOS
 __all__ = ['ActivityLearnerNode', 'main', 'speed_occupancy', 'direction_arrow_cells']
 
 _D = TrackClassifier()
+
+
+def _gp_backend(value: Any) -> str | None:
+    return None if value in BACKENDS else f'{value!r} is not one of {BACKENDS}'
+
+
 _CLASSIFIER_NAMES = ('min_points', 'min_duration', 'max_plausible_speed', 'max_implausible_fraction',
                      'static_max_displacement', 'static_max_median_speed', 'static_min_duration',
                      'moving_min_displacement', 'moving_min_median_speed', 'moving_min_straightness',
@@ -149,7 +156,9 @@ class ActivityLearnerNode(PedsemNode):
               min=0.5, max=8.0),
         Param('observed_var_ratio', 0.5, 'a cell is observed when every GP variance is below this x its prior',
               min=1e-6, max=1.0),
-        Param('n_jobs', 2, 'threads that learn and predict the three GPs', min=1, max=64),
+        Param('n_jobs', 2, 'threads or worker processes that learn and predict the three GPs', min=1, max=64),
+        Param('gp_backend', 'processes', "where the GPs run: 'processes' (worker processes, in parallel and off "
+              "the nodes' interpreter lock) or 'threads' (of this process)", validator=_gp_backend, read_only=True),
         Param('blas_threads', 1, 'BLAS threads while learning; 0: library default', min=0, max=256),
         Param('random_seed', 0, 'seed of the GP subsampling and restarts', min=0, max=2**31 - 1),
         Param('display_max_speed', 2.0, 'speed shown as 100 in activity/speed_grid, m/s', min=0.01, max=100.0),
@@ -190,6 +199,8 @@ class ActivityLearnerNode(PedsemNode):
         self.create_subscription(PointCloud2, topics.COMPLETED_TRACKS, self._on_tracks, TRACKS_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(0.05, self._poll, clock=steady)
+        if self.params.gp_backend == 'processes':
+            warm_up_process_pool(self.params.n_jobs)  # in the background: ready by the first learning
 
     # ------------------------------------------------------------------ input
     def _load_store(self, path: Path) -> None:
@@ -256,7 +267,7 @@ class ActivityLearnerNode(PedsemNode):
         gp['length_scale_bounds'] = (p.gp_length_scale_min, max(p.gp_length_scale_max, p.gp_length_scale_min * 1.01))
         gp['length_scale'] = min(max(gp['length_scale'], p.gp_length_scale_min), p.gp_length_scale_max)
         return ActivityModel(classifier, distance_const=p.distance_const, gp_params=gp,
-                             observed_var_ratio=p.observed_var_ratio, n_jobs=p.n_jobs,
+                             observed_var_ratio=p.observed_var_ratio, n_jobs=p.n_jobs, backend=p.gp_backend,
                              blas_threads=p.blas_threads if p.blas_threads > 0 else None,
                              random_state=p.random_seed)
 
@@ -350,6 +361,8 @@ class ActivityLearnerNode(PedsemNode):
             f'{geometry.width}x{geometry.height} cells, {summary["learn_seconds"]:.1f} s')
 
     def on_shutdown(self) -> None:
+        if self.params.gp_backend == 'processes':
+            shutdown_process_pool()  # ends a fit in progress: its result is not wanted any more
         worker = self._worker
         if worker is not None and worker.is_alive():
             worker.join(timeout=0.1)

@@ -23,6 +23,7 @@ Works on numpy images (H, W) mono or (H, W, 3) colour, uint8; no ROS here.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -69,8 +70,12 @@ class CameraModel:
         object.__setattr__(self, 'd', d)
         object.__setattr__(self, 'width', int(self.width))
         object.__setattr__(self, 'height', int(self.height))
-        # base_link -> camera_optical, inverted once: every projection needs it.
-        object.__setattr__(self, '_optical_from_base', self.pose.inverse())
+        # base_link -> camera_optical, inverted once: every projection needs it (row vectors:
+        # optical = base @ rotation_t + translation).
+        optical_from_base = self.pose.inverse()
+        object.__setattr__(self, '_rotation_t', optical_from_base.matrix().T)
+        object.__setattr__(self, '_translation', optical_from_base.translation.copy())
+        object.__setattr__(self, '_distorted', bool(self.d.size and np.any(self.d != 0.0)))
 
     @classmethod
     def from_camera_info(cls, k: Sequence[float], d: Sequence[float], width: int, height: int,
@@ -88,12 +93,12 @@ class CameraModel:
         Points with depth <= 0 (behind the camera) get NaN pixels.
         """
         pts = np.asarray(points_base, dtype=np.float64).reshape(-1, 3)
-        cam = self._optical_from_base.apply(pts)
+        cam = pts @ self._rotation_t + self._translation
         depth = cam[:, 2]
         uv = np.full((pts.shape[0], 2), np.nan)
         front = depth > 1e-6
-        if np.any(front):
-            if self.d.size and np.any(self.d != 0.0):
+        if front.any():
+            if self._distorted:
                 projected, _ = cv2.projectPoints(cam[front].reshape(-1, 1, 3), np.zeros(3), np.zeros(3),
                                                  self.k, self.d)
                 uv[front] = projected.reshape(-1, 2)
@@ -150,6 +155,11 @@ class VerificationParams:
             raise ValueError('verified_log_odds must be >= 0 and rejected_log_odds <= 0')
 
 
+#: The box's corners: left/right (-1/+1 half widths), at the feet or the head (0/1 heights).
+_CORNER_SIDES = np.array([-1.0, 1.0, -1.0, 1.0])
+_CORNER_RISE = np.array([0.0, 0.0, 1.0, 1.0])
+
+
 def person_boxes(camera: CameraModel, ground_xy: np.ndarray, person_height: float,
                  person_width: float) -> tuple[np.ndarray, np.ndarray]:
     """Image boxes of people standing at ground positions (N, 2) in base_link (m).
@@ -160,23 +170,23 @@ def person_boxes(camera: CameraModel, ground_xy: np.ndarray, person_height: floa
     """
     xy = np.asarray(ground_xy, dtype=np.float64).reshape(-1, 2)
     n = xy.shape[0]
-    cam_xy = camera.pose.translation[:2]
-    ray = xy - cam_xy
+    ray = xy - camera.pose.translation[:2]
     norm = np.sqrt((ray * ray).sum(axis=1))
-    lateral = np.column_stack((-ray[:, 1], ray[:, 0])) / np.maximum(norm, 1e-9)[:, None]
-    half = 0.5 * person_width * lateral
+    lateral = np.empty((n, 2))
+    lateral[:, 0] = -ray[:, 1]
+    lateral[:, 1] = ray[:, 0]
+    half = (0.5 * person_width) * (lateral / np.maximum(norm, 1e-9)[:, None])
     corners = np.empty((n, 4, 3))
-    for c, (side, z) in enumerate(((-1.0, 0.0), (1.0, 0.0), (-1.0, person_height), (1.0, person_height))):
-        corners[:, c, :2] = xy + side * half
-        corners[:, c, 2] = z
+    corners[:, :, :2] = xy[:, None, :] + _CORNER_SIDES[None, :, None] * half[:, None, :]
+    corners[:, :, 2] = _CORNER_RISE * person_height
     uv, depth = camera.project(corners.reshape(-1, 3))
     uv = uv.reshape(n, 4, 2)
-    in_front = np.all(depth.reshape(n, 4) > 1e-6, axis=1)
+    in_front = (depth.reshape(n, 4) > 1e-6).all(axis=1)
     boxes = np.full((n, 4), np.nan)
-    if np.any(in_front):
-        f = in_front
-        boxes[f] = np.column_stack((uv[f, :, 0].min(axis=1), uv[f, :, 1].min(axis=1),
-                                    uv[f, :, 0].max(axis=1), uv[f, :, 1].max(axis=1)))
+    if in_front.any():
+        corners_uv = uv[in_front]
+        boxes[in_front, :2] = corners_uv.min(axis=1)
+        boxes[in_front, 2:] = corners_uv.max(axis=1)
     return boxes, in_front
 
 
@@ -207,6 +217,7 @@ class HogVerifier:
         # several scans is searched once per place.
         self.cache_quantum = 4.0
         self._cache_image: np.ndarray | None = None
+        self._cache_gray: np.ndarray | None = None
         self._cache: dict[tuple[int, int, int, int], int] = {}
         self.searches = 0
 
@@ -215,22 +226,23 @@ class HogVerifier:
 
         A box is judged (0 or 1) only if it is tall enough and mostly inside the image; else -1.
         """
+        return self._verify_gray(as_gray_image(image), boxes)
+
+    def _verify_gray(self, gray: np.ndarray, boxes: np.ndarray) -> np.ndarray:
         p = self.params
-        gray = as_gray_image(image)
         h_img, w_img = gray.shape
         boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
         verdict = np.full(boxes.shape[0], VERDICT_NONE, dtype=np.int8)
-        for i, (u0, v0, u1, v1) in enumerate(boxes):  # one HOG search per hypothesis
-            if not np.all(np.isfinite((u0, v0, u1, v1))):
-                continue
+        u0, v0, u1, v1 = boxes.T
+        with np.errstate(invalid='ignore'):
             box_h, box_w = v1 - v0, u1 - u0
-            if box_h < p.min_box_height or box_w <= 0.0:
-                continue
-            inside_w = max(0.0, min(u1, w_img) - max(u0, 0.0))
-            inside_h = max(0.0, min(v1, h_img) - max(v0, 0.0))
-            if inside_w * inside_h < p.min_visible_fraction * box_w * box_h:
-                continue
-            verdict[i] = VERDICT_VERIFIED if self._search(gray, u0, v0, u1, v1) else VERDICT_REJECTED
+            inside_w = np.maximum(0.0, np.minimum(u1, w_img) - np.maximum(u0, 0.0))
+            inside_h = np.maximum(0.0, np.minimum(v1, h_img) - np.maximum(v0, 0.0))
+            judged = (np.isfinite(boxes).all(axis=1) & (box_h >= p.min_box_height) & (box_w > 0.0)
+                      & (inside_w * inside_h >= p.min_visible_fraction * box_w * box_h))
+        for i in np.flatnonzero(judged).tolist():  # one HOG search per hypothesis
+            found = self._search(gray, *boxes[i].tolist())
+            verdict[i] = VERDICT_VERIFIED if found else VERDICT_REJECTED
             self.searches += 1
         return verdict
 
@@ -250,11 +262,11 @@ class HogVerifier:
         scale = p.min_scale
         while scale <= p.max_scale * (1.0 + 1e-9):
             s = HOG_PERSON_HEIGHT_PX / (scale * box_h)   # image -> canvas resize factor
-            canvas_w = win_w + 2 * int(np.ceil(p.max_offset * box_w * s / p.win_stride)) * p.win_stride
+            canvas_w = win_w + 2 * math.ceil(p.max_offset * box_w * s / p.win_stride) * p.win_stride
             canvas_h = win_h + 2 * p.win_stride
             half_w, half_h = 0.5 * canvas_w / s, 0.5 * canvas_h / s
-            x0, x1 = int(np.floor(cu - half_w)), int(np.ceil(cu + half_w))
-            y0, y1 = int(np.floor(cv - half_h)), int(np.ceil(cv + half_h))
+            x0, x1 = math.floor(cu - half_w), math.ceil(cu + half_w)
+            y0, y1 = math.floor(cv - half_h), math.ceil(cv + half_h)
             crop = gray[max(0, y0):min(h_img, y1), max(0, x0):min(w_img, x1)]
             pad = (max(0, -y0), max(0, y1 - h_img), max(0, -x0), max(0, x1 - w_img))
             if any(pad):
@@ -263,7 +275,7 @@ class HogVerifier:
                                 interpolation=cv2.INTER_AREA if s < 1.0 else cv2.INTER_LINEAR)
             _, weights = self.hog.detect(canvas, hitThreshold=p.hit_threshold, winStride=(p.win_stride, p.win_stride),
                                          padding=(0, 0))
-            if len(weights) and float(np.max(weights)) >= p.hit_threshold:
+            if len(weights) and float(weights.max()) >= p.hit_threshold:
                 return True
             scale *= p.scale_step
         return False
@@ -289,19 +301,20 @@ class HogVerifier:
         boxes, in_front = person_boxes(camera, np.asarray(ground_xy, dtype=np.float64)[order],
                                        p.person_height, p.person_width)
         boxes[~in_front] = np.nan
-        if self._cache_image is not img:
-            self._cache_image, self._cache = img, {}
-        keys = [tuple(int(round(v / self.cache_quantum)) for v in box) if np.all(np.isfinite(box)) else None
-                for box in boxes]
-        todo = [i for i, k in enumerate(keys) if k is None or k not in self._cache]
-        found = self.verify_boxes(img, boxes[todo]) if todo else np.zeros(0, dtype=np.int8)
+        if self._cache_image is not img:  # a new image: grey once, and no verdicts yet
+            self._cache_image, self._cache_gray, self._cache = img, as_gray_image(img), {}
+        # Boxes rounded to cache_quantum px are the cache keys; a box behind the camera has none.
+        finite = np.isfinite(boxes).all(axis=1)
+        rounded = np.rint(np.where(finite[:, None], boxes, 0.0) / self.cache_quantum).astype(np.int64).tolist()
+        keys = [tuple(r) if f else None for r, f in zip(rounded, finite.tolist())]
+        cache = self._cache
+        todo = [i for i, k in enumerate(keys) if k is None or k not in cache]
+        found = self._verify_gray(self._cache_gray, boxes[todo]).tolist() if todo else []
         for i, v in zip(todo, found):
             if keys[i] is not None:
-                self._cache[keys[i]] = int(v)
-        cached = np.array([self._cache[k] if k is not None and k in self._cache else VERDICT_NONE for k in keys],
-                          dtype=np.int8)
-        cached[todo] = found
-        verdict[order] = cached
+                cache[keys[i]] = v
+        fresh = dict(zip(todo, found))
+        verdict[order] = [fresh[i] if i in fresh else cache[k] for i, k in enumerate(keys)]
         return verdict
 
 

@@ -1,0 +1,100 @@
+"""GP fits and predictions in worker processes: the same result as threads, a fallback, a prompt stop."""
+import subprocess
+import sys
+import textwrap
+import time
+import warnings
+from concurrent.futures.process import BrokenProcessPool
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pedsem_ros.activity import activity_model, workers
+from pedsem_ros.activity.activity_model import ACTIVITY_LAYERS, GP_TARGETS, ActivityModel, ActivityModelError
+from pedsem_ros.core.grid import GridGeometry
+
+from test_activity_model import corridor_tracks
+
+GP_PARAMS = {'max_hyper_points': 400}
+GEOMETRY = GridGeometry(1.0, 45, 45, -2.0, -2.0)
+
+
+@pytest.fixture(scope='module')
+def by_threads():
+    model = ActivityModel(gp_params=GP_PARAMS, backend='threads').fit(corridor_tracks(seed=4, n_each=6))
+    return model, model.predict_layers(GEOMETRY)
+
+
+def assert_same_model(a, layers_a, b, layers_b):
+    for target in GP_TARGETS:
+        assert a.gps_[target].hyperparameters_ == b.gps_[target].hyperparameters_
+    for name in ACTIVITY_LAYERS:
+        np.testing.assert_array_equal(layers_a[name], layers_b[name], err_msg=name)
+
+
+def test_processes_give_exactly_the_threads_result(by_threads):
+    try:
+        model = ActivityModel(gp_params=GP_PARAMS, backend='processes').fit(corridor_tracks(seed=4, n_each=6))
+        layers = model.predict_layers(GEOMETRY)
+    finally:
+        workers.shutdown_process_pool()
+    assert_same_model(*by_threads, model, layers)
+
+
+def test_a_broken_pool_falls_back_to_threads(by_threads, monkeypatch):
+    def dead_pool(*args):
+        raise BrokenProcessPool('a worker was killed')
+
+    monkeypatch.setattr(activity_model, 'submit', dead_pool)
+    with pytest.warns(RuntimeWarning, match='learning in threads instead'):
+        model = ActivityModel(gp_params=GP_PARAMS, backend='processes').fit(corridor_tracks(seed=4, n_each=6))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        layers = model.predict_layers(GEOMETRY)
+    assert_same_model(*by_threads, model, layers)
+
+
+def test_unknown_backend_is_refused():
+    with pytest.raises(ActivityModelError, match='backend'):
+        ActivityModel(backend='gpu').fit(corridor_tracks(seed=4, n_each=2))
+
+
+def test_shutdown_ends_a_running_fit_at_once():
+    running = workers.submit(1, time.sleep, 60.0)
+    pool = workers.process_pool(1)
+    deadline = time.monotonic() + 30.0
+    while not running.running() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    processes = list(pool._processes.values())
+    assert running.running() and len(processes) == 1
+    started = time.monotonic()
+    workers.shutdown_process_pool()
+    assert time.monotonic() - started < 10.0
+    assert not processes[0].is_alive()
+    # The next user gets a new pool.
+    try:
+        assert workers.submit(1, sum, [1, 2]).result(timeout=30) == 3
+    finally:
+        workers.shutdown_process_pool()
+
+
+def test_a_script_without_a_main_guard_runs_once(tmp_path):
+    """Workers start without importing the parent's script (multiprocessing would run it again in each)."""
+    script = tmp_path / 'unguarded.py'
+    script.write_text(textwrap.dedent(f"""
+        import sys
+        sys.path[:0] = {[str(Path(__file__).resolve().parent), str(Path(__file__).resolve().parents[1])]!r}
+        from pedsem_ros.activity.activity_model import ActivityModel
+        from test_activity_model import corridor_tracks
+        print('script body runs', flush=True)
+        model = ActivityModel(gp_params={{'max_hyper_points': 200}}, backend='processes')
+        model.fit(corridor_tracks(seed=4, n_each=2))
+        print('fitted', sorted(model.gps_), flush=True)
+    """))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count('script body runs') == 1, done.stdout
+    assert "fitted ['speed', 'vx', 'vy']" in done.stdout
+    assert 'Traceback' not in done.stderr and 'RuntimeWarning' not in done.stderr, done.stderr
