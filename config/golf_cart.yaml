@@ -51,6 +51,10 @@ activity_learner_node:
     store_path: '/var/lib/pedsem/completed_tracks.sqlite'
     relearn_period: 300.0                 # relearn every 5 minutes if new tracks came in ...
     min_new_tracks: 50                    # ... or as soon as 50 new tracks arrived
+    # the GP fits run in 2 worker processes, so a learning round does not hold the interpreter
+    # lock that the perception callbacks of `pedsem live` need (threads: everything in-process)
+    gp_backend: 'processes'
+    n_jobs: 2
 
 semantic_mapper_node:
   ros__parameters:

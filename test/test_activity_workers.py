@@ -2,6 +2,7 @@
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 import warnings
 from concurrent.futures.process import BrokenProcessPool
@@ -12,7 +13,8 @@ import numpy as np
 import pytest
 
 from pedsem_ros.activity import activity_model, workers
-from pedsem_ros.activity.activity_model import ACTIVITY_LAYERS, GP_TARGETS, ActivityModel, ActivityModelError
+from pedsem_ros.activity.activity_model import (ACTIVITY_LAYERS, GP_TARGETS, ActivityModel, ActivityModelError,
+                                               LearningStopped)
 from pedsem_ros.core.grid import GridGeometry
 
 from test_activity_model import corridor_tracks
@@ -78,6 +80,35 @@ def test_shutdown_ends_a_running_fit_at_once():
         assert workers.submit(1, sum, [1, 2]).result(timeout=30) == 3
     finally:
         workers.shutdown_process_pool()
+
+
+def sleep_for(seconds, blas_threads):
+    """A stand-in for a long GP fit (runs in a worker)."""
+    time.sleep(seconds)
+    return seconds
+
+
+def test_shutdown_during_learning_stops_it_without_a_second_try_in_threads():
+    model = ActivityModel(backend='processes', n_jobs=1)
+    outcome = {}
+
+    def learn():
+        try:
+            outcome['result'] = model._map_gps(sleep_for, [(60.0,), (60.0,)])
+        except Exception as err:  # noqa: BLE001 - the test inspects it
+            outcome['error'] = err
+
+    learner = threading.Thread(target=learn)
+    learner.start()
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and 'result' not in outcome and not workers.process_pool(1)._processes:
+        time.sleep(0.01)
+    time.sleep(0.5)   # the worker has taken the first task
+    started = time.monotonic()
+    workers.shutdown_process_pool()
+    learner.join(timeout=30.0)
+    assert not learner.is_alive() and time.monotonic() - started < 10.0
+    assert isinstance(outcome.get('error'), LearningStopped), outcome
 
 
 def test_a_script_without_a_main_guard_runs_once(tmp_path):

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import CancelledError, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Mapping, Sequence
 
@@ -35,9 +35,10 @@ from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
 from .gp import SparseGPRegressor
 from .track_classification import TrackClass, TrackClassifier
 from .track_counts import track_counts
-from .workers import BACKENDS, blas_limit, discard_process_pool, fit_gp, predict_gp, submit
+from .workers import BACKENDS, blas_limit, discard_process_pool, fit_gp, predict_gp, shutdown_count, submit
 
-__all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'ActivityModel', 'training_tuples']
+__all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopped', 'ActivityModel',
+           'training_tuples']
 
 #: Layer names of ``activity/layers`` (docs/interfaces.md, "Activity layers"), in order.
 ACTIVITY_LAYERS = ('speed_mean', 'speed_var', 'vx_mean', 'vx_var', 'vy_mean', 'vy_var',
@@ -48,6 +49,10 @@ GP_TARGETS = ('speed', 'vx', 'vy')
 
 class ActivityModelError(ValueError):
     """The activity model cannot be learned from these tracks (e.g. no moving track)."""
+
+
+class LearningStopped(ActivityModelError):
+    """The worker processes were shut down (Ctrl-C, node shutdown) while they were learning."""
 
 
 def training_tuples(tracks: Sequence[Track], clusters: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -106,11 +111,14 @@ class ActivityModel:
         """``function(*args, blas_threads)`` for each target's ``args``, by :attr:`backend`, in order."""
         jobs = max(1, int(self.n_jobs))
         if self.backend == 'processes':
+            shutdowns = shutdown_count()
             try:
                 futures = [submit(jobs, function, *args, self.blas_threads) for args in per_target]
                 return [future.result() for future in futures]
-            except (BrokenProcessPool, OSError) as err:  # a worker died, or no process can start here
-                discard_process_pool()
+            except (BrokenProcessPool, CancelledError, OSError) as err:
+                if shutdown_count() != shutdowns:  # stopped on purpose: no second try in threads
+                    raise LearningStopped('the GP worker processes were shut down while learning') from err
+                discard_process_pool()  # a worker died, or no process can start here
                 warnings.warn(f'GP worker processes failed ({err!r}); learning in threads instead',
                               RuntimeWarning, stacklevel=3)
         # BLAS limits are per process: set once around the threads, not by each thread.

@@ -42,7 +42,7 @@ except ImportError:  # pragma: no cover - scikit-learn always brings it
     threadpool_limits = None
 
 __all__ = ['BACKENDS', 'blas_limit', 'fit_gp', 'predict_gp', 'process_pool', 'submit', 'warm_up_process_pool',
-           'discard_process_pool', 'shutdown_process_pool']
+           'discard_process_pool', 'shutdown_process_pool', 'shutdown_count']
 
 #: Values of ``ActivityModel(backend=...)`` and of the learner's ``gp_backend`` parameter.
 BACKENDS = ('threads', 'processes')
@@ -53,6 +53,7 @@ _PRELOAD = ['pedsem_ros.activity.gp', 'pedsem_ros.activity.workers']
 _lock = threading.RLock()
 _pool: ProcessPoolExecutor | None = None
 _pool_workers = 0
+_shutdowns = 0
 
 
 def blas_limit(threads: int | None):
@@ -159,15 +160,21 @@ def discard_process_pool() -> None:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+def shutdown_count() -> int:
+    """How many times :func:`shutdown_process_pool` has run: a fit that fails after it was stopped."""
+    return _shutdowns
+
+
 def shutdown_process_pool() -> None:
     """End the shared pool's workers now, even in the middle of a fit (Ctrl-C, node shutdown, exit).
 
     ``ProcessPoolExecutor.shutdown`` would wait for a running fit, which can take minutes on a
     large collection; the workers are terminated instead (their results are not wanted any more).
     """
-    global _pool
+    global _pool, _shutdowns
     with _lock:
         pool, _pool = _pool, None
+        _shutdowns += 1
     if pool is None:
         return
     # ProcessPoolExecutor has no public way to end its workers before Python 3.14.

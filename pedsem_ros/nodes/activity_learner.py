@@ -42,7 +42,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from pedsem_ros import topics
-from pedsem_ros.activity.activity_model import ACTIVITY_LAYERS, ActivityModel, ActivityModelError
+from pedsem_ros.activity.activity_model import ACTIVITY_LAYERS, ActivityModel, ActivityModelError, LearningStopped
 from pedsem_ros.activity.clustering import ClusteringError
 from pedsem_ros.activity.gp import GPError
 from pedsem_ros.activity.track_classification import TrackClassifier
@@ -313,6 +313,8 @@ class ActivityLearnerNode(PedsemNode):
         try:
             model.fit(tracks)
             layers = model.predict_layers(geometry)
+        except LearningStopped:
+            return  # the node is shutting down: nothing to count or publish
         except (ActivityModelError, ClusteringError, GPError, ValueError, np.linalg.LinAlgError) as err:
             self._failure = f'learning from {len(tracks)} tracks failed: {err}'
             return
