@@ -363,6 +363,7 @@ class GlobalFrameTransformer:
         self._last_released = held.stamp
         out: list[Released] = []
         split_rows = []
+        statuses = rows['status'].tolist()
         for i, tid in enumerate(rows['track_id'].tolist()):
             last = self._track_last.get(tid)
             if last is not None and last[0] < fix.epoch:
@@ -370,7 +371,7 @@ class GlobalFrameTransformer:
                 ended['status'] = _ENDED
                 split_rows.append(ended)
                 self.counts['splits'] += 1
-            if rows['status'][i] == _ENDED:
+            if statuses[i] == _ENDED:
                 self._track_last.pop(tid, None)
             else:
                 self._track_last[tid] = (fix.epoch, rows[i].copy(), held.stamp)
