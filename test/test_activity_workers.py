@@ -6,7 +6,6 @@ import threading
 import time
 import warnings
 from concurrent.futures.process import BrokenProcessPool
-
 from pathlib import Path
 
 import numpy as np

@@ -244,6 +244,10 @@ class Transform3D:
             raise ValueError('translation must be finite')
         object.__setattr__(self, 'translation', t)
         object.__setattr__(self, 'rotation', normalize_quaternion(np.asarray(self.rotation).reshape(4)))
+        # The rotation matrix, made once: transforms are built once and applied per message.
+        matrix = quaternion_to_matrix(self.rotation)
+        matrix.flags.writeable = False
+        object.__setattr__(self, '_matrix', matrix)
 
     @classmethod
     def from_xyz_rpy(cls, values: 'list[float] | np.ndarray') -> 'Transform3D':
@@ -258,8 +262,8 @@ class Transform3D:
         return cls(np.array([pose.x, pose.y, z]), yaw_to_quaternion(pose.yaw))
 
     def matrix(self) -> np.ndarray:
-        """3x3 rotation matrix."""
-        return quaternion_to_matrix(self.rotation)
+        """3x3 rotation matrix (read-only)."""
+        return self._matrix
 
     def __matmul__(self, other: 'Transform3D') -> 'Transform3D':
         return Transform3D(self.translation + self.matrix() @ other.translation,
@@ -267,7 +271,7 @@ class Transform3D:
 
     def inverse(self) -> 'Transform3D':
         r_inv = quaternion_conjugate(self.rotation)
-        return Transform3D(-(quaternion_to_matrix(r_inv) @ self.translation), r_inv)
+        return Transform3D(-(self._matrix.T @ self.translation), r_inv)
 
     def apply(self, points: np.ndarray) -> np.ndarray:
         """Points ``(n, 3)`` in the child frame -> the parent frame."""

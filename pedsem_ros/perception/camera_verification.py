@@ -70,11 +70,8 @@ class CameraModel:
         object.__setattr__(self, 'd', d)
         object.__setattr__(self, 'width', int(self.width))
         object.__setattr__(self, 'height', int(self.height))
-        # base_link -> camera_optical, inverted once: every projection needs it (row vectors:
-        # optical = base @ rotation_t + translation).
-        optical_from_base = self.pose.inverse()
-        object.__setattr__(self, '_rotation_t', optical_from_base.matrix().T)
-        object.__setattr__(self, '_translation', optical_from_base.translation.copy())
+        # base_link -> camera_optical, inverted once: every projection needs it.
+        object.__setattr__(self, '_optical_from_base', self.pose.inverse())
         object.__setattr__(self, '_distorted', bool(self.d.size and np.any(self.d != 0.0)))
 
     @classmethod
@@ -93,7 +90,7 @@ class CameraModel:
         Points with depth <= 0 (behind the camera) get NaN pixels.
         """
         pts = np.asarray(points_base, dtype=np.float64).reshape(-1, 3)
-        cam = pts @ self._rotation_t + self._translation
+        cam = self._optical_from_base.apply(pts)
         depth = cam[:, 2]
         uv = np.full((pts.shape[0], 2), np.nan)
         front = depth > 1e-6

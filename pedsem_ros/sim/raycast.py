@@ -187,11 +187,7 @@ def sensor_pose_in_map(base: Pose2D, mount: Transform3D) -> tuple[np.ndarray, np
     """Sensor position ``(3,)`` (m) and rotation matrix ``(3, 3)`` (sensor -> map) at vehicle pose ``base``."""
     c, s = math.cos(base.yaw), math.sin(base.yaw)
     rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    cached = getattr(mount, '_pedsem_matrix', None)
-    if cached is None:
-        cached = mount.matrix()
-        object.__setattr__(mount, '_pedsem_matrix', cached)
-    return np.array([base.x, base.y, 0.0]) + rz @ mount.translation, rz @ cached
+    return np.array([base.x, base.y, 0.0]) + rz @ mount.translation, rz @ mount.matrix()
 
 
 #: Reflectivity (0..1) of each material, for intensities and long-range dropouts.
