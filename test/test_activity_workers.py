@@ -128,3 +128,37 @@ def test_a_script_without_a_main_guard_runs_once(tmp_path):
     assert done.stdout.count('script body runs') == 1, done.stdout
     assert "fitted ['speed', 'vx', 'vy']" in done.stdout
     assert 'Traceback' not in done.stderr and 'RuntimeWarning' not in done.stderr, done.stderr
+
+
+def test_workers_end_when_their_parent_is_killed(tmp_path):
+    """SIGKILL leaves the parent no chance to shut the pool down: the workers must end by themselves."""
+    script = tmp_path / 'parent.py'
+    script.write_text(textwrap.dedent(f"""
+        import os, sys, time
+        sys.path[:0] = {[str(Path(__file__).resolve().parents[1])]!r}
+        from pedsem_ros.activity import workers
+        workers.warm_up_process_pool(2).join()
+        print(' '.join(str(p.pid) for p in workers.process_pool(2)._processes.values()), flush=True)
+        time.sleep(120)
+    """))
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        pids = [int(pid) for pid in parent.stdout.readline().split()]
+        assert len(pids) == 2
+        assert all(process_alive(pid) for pid in pids)
+    finally:
+        parent.kill()
+        parent.wait(timeout=30)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and any(process_alive(pid) for pid in pids):
+        time.sleep(0.1)
+    assert not any(process_alive(pid) for pid in pids), 'orphaned GP workers'
+
+
+def process_alive(pid):
+    """Whether ``pid`` runs (a zombie, or a process that has gone, does not)."""
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            return stat.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False

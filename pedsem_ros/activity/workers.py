@@ -9,7 +9,7 @@ One pool of worker processes is shared by every :class:`~pedsem_ros.activity.act
 of the process. Its workers come from a ``forkserver`` (a clean, single-threaded server process
 that has imported the GP code once), never from a ``fork`` of a process that runs DDS threads.
 Workers ignore SIGINT: Ctrl-C is the parent's to handle, and the parent ends them with
-:func:`shutdown_process_pool`.
+:func:`shutdown_process_pool`. A worker whose parent was killed outright ends by itself.
 
 A new ``forkserver`` (or ``spawn``) process normally imports the parent's ``__main__`` module
 again, which runs a script without an ``if __name__ == '__main__'`` guard a second time, inside
@@ -24,6 +24,8 @@ from __future__ import annotations
 import atexit
 import contextlib
 import multiprocessing
+import multiprocessing.connection
+import os
 import signal
 import sys
 import threading
@@ -77,8 +79,23 @@ def predict_gp(gp: SparseGPRegressor, geometry: GridGeometry,
         return gp.predict_grid(geometry)
 
 
-def _ignore_sigint() -> None:
+def _start_worker() -> None:
+    """Initialiser of every worker: ignore Ctrl-C, and end with the parent process.
+
+    A parent killed with SIGKILL (or by the OOM killer) cannot shut the pool down, and an idle
+    worker would wait for work forever (it holds its own task queue open). The parent's sentinel
+    becomes ready when the parent is gone; a thread waits for it and ends the worker.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    if parent is None or parent.sentinel is None:
+        return
+
+    def end_with_parent() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(0)
+
+    threading.Thread(target=end_with_parent, name='end_with_parent', daemon=True).start()
 
 
 def _context() -> multiprocessing.context.BaseContext:
@@ -99,7 +116,7 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     with _lock:
         if _pool is None or _pool_workers != workers:
             old = _pool
-            _pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_ignore_sigint)
+            _pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_start_worker)
             _pool_workers = workers
             if old is not None:
                 old.shutdown(wait=False, cancel_futures=True)
