@@ -78,7 +78,8 @@ def main() -> int:
         started = time.monotonic()
         generate_sensor_dataset('campus', dataset, duration_s=60.0 * args.minutes, seed=args.seed,
                                 config=load_sensor_config(profile='demo'), overwrite=True)
-        print(f'generated in {time.monotonic() - started:.0f} s', flush=True)
+        print(f'generated in {time.monotonic() - started:.0f} s; the generator ran in this process, so its '
+              f'memory counts in the RSS below (run again, or pass --dataset, for clean figures)', flush=True)
     out = Path(tempfile.mkdtemp(prefix='pedsem_soak_')) / 'out'
     session = ReplaySession(ReplayOptions(bags=[dataset / 'bag'], out=out, progress=False, record=False),
                             log=lambda text: None)
@@ -105,7 +106,8 @@ def main() -> int:
           f"{report['counts']['tracks_total']} completed tracks")
     play = [(sim, rss) for _, sim, rss, phase, _ in samples if phase == 'play']
     print('while playing: simulated minute   peak RSS so far (MiB)')
-    for mark in [m for m in (1, 10, 30, 60) if m <= args.minutes]:
+    data_minutes = report['simulated_seconds'] / 60.0   # --dataset may hold more or less than --minutes
+    for mark in [m for m in (1, 10, 30, 60) if m <= data_minutes + 1e-6]:
         during = [rss for sim, rss in play if sim <= 60.0 * mark]
         print(f'{mark:>30d}   {max(during):8.1f}')
     play_peak = max(rss for _, rss in play)
@@ -118,10 +120,10 @@ def main() -> int:
         during = [rss for phase, rss in helpers if phase == name]
         if during:
             print(f'GP worker processes (forkserver + workers), peak summed RSS during {name}: {max(during):.1f} MiB')
-    if args.minutes >= 10:
+    if data_minutes >= 10:
         at10 = max(rss for sim, rss in play if sim <= 600.0)
         print(f'growth of the peak from minute 10 to the end of play: {play_peak - at10:+.1f} MiB '
-              f'({(play_peak - at10) / max(args.minutes - 10, 1e-9):.1f} MiB per simulated minute)')
+              f'({(play_peak - at10) / max(data_minutes - 10, 1e-9):.1f} MiB per simulated minute)')
     return 0
 
 
