@@ -169,29 +169,15 @@ def warm_up_process_pool(workers: int) -> threading.Thread:
 
 
 def discard_process_pool() -> None:
-    """Forget a broken pool (a worker died); the next :func:`process_pool` makes a new one."""
-    global _pool
-    with _lock:
-        pool, _pool = _pool, None
-    if pool is not None:
-        pool.shutdown(wait=False, cancel_futures=True)
-
-
-def shutdown_count() -> int:
-    """How many times :func:`shutdown_process_pool` has run: a fit that fails after it was stopped."""
-    return _shutdowns
-
-
-def shutdown_process_pool() -> None:
-    """End the shared pool's workers now, even in the middle of a fit (Ctrl-C, node shutdown, exit).
+    """End the shared pool's workers now, even in the middle of a fit; the next :func:`process_pool`
+    makes a new pool. For a broken pool (a worker died), and through :func:`shutdown_process_pool`.
 
     ``ProcessPoolExecutor.shutdown`` would wait for a running fit, which can take minutes on a
     large collection; the workers are terminated instead (their results are not wanted any more).
     """
-    global _pool, _shutdowns
+    global _pool
     with _lock:
         pool, _pool = _pool, None
-        _shutdowns += 1
     if pool is None:
         return
     # ProcessPoolExecutor has no public way to end its workers before Python 3.14.
@@ -203,6 +189,20 @@ def shutdown_process_pool() -> None:
     for process in processes:
         with contextlib.suppress(Exception):
             process.join(timeout=5.0)
+
+
+def shutdown_count() -> int:
+    """How many times :func:`shutdown_process_pool` has run: a fit that fails after it was stopped."""
+    return _shutdowns
+
+
+def shutdown_process_pool() -> None:
+    """Stop the GP work on purpose (Ctrl-C, node shutdown, exit): :func:`discard_process_pool`,
+    counted, so that a fit it interrupts ends as stopped instead of being tried again in threads."""
+    global _shutdowns
+    with _lock:
+        _shutdowns += 1
+    discard_process_pool()
 
 
 atexit.register(shutdown_process_pool)

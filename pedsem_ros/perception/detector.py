@@ -248,6 +248,9 @@ class LidarPersonDetector:
         return hyp.select(keep)
 
 
+_U32_MAX = float(np.iinfo(np.uint32).max)
+
+
 def to_detections(hyp: Hypotheses, sensor_pose: Transform3D | Sequence[float]) -> np.ndarray:
     """Hypotheses (sensor frame) -> :data:`DETECTION_DTYPE` array in ``base_link``.
 
@@ -255,18 +258,11 @@ def to_detections(hyp: Hypotheses, sensor_pose: Transform3D | Sequence[float]) -
     (m, rad). ``confidence`` starts equal to ``score`` and ``camera`` at -1 (no verdict).
     """
     pose = sensor_pose if isinstance(sensor_pose, Transform3D) else Transform3D.from_xyz_rpy(sensor_pose)
-    return _to_detections(hyp, pose.matrix(), pose.translation)
-
-
-_U32_MAX = float(np.iinfo(np.uint32).max)
-
-
-def _to_detections(hyp: Hypotheses, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     n = len(hyp)
     out = np.zeros(n, dtype=DETECTION_DTYPE)
     if n == 0:
         return out
-    base = np.column_stack((hyp.xy, hyp.z)) @ rotation.T + translation
+    base = pose.apply(np.column_stack((hyp.xy, hyp.z)))
     out['x'], out['y'], out['z'] = base[:, 0], base[:, 1], base[:, 2]
     score = np.minimum(np.maximum(hyp.score, 0.0), 1.0)
     out['score'] = score
@@ -299,8 +295,6 @@ class DetectionEngine:
         self.lidar = lidar
         self.laser_pose = laser_pose if isinstance(laser_pose, Transform3D) else Transform3D.from_xyz_rpy(laser_pose)
         self.lidar_pose = lidar_pose if isinstance(lidar_pose, Transform3D) else Transform3D.from_xyz_rpy(lidar_pose)
-        self._laser_rt = (self.laser_pose.matrix(), self.laser_pose.translation)
-        self._lidar_rt = (self.lidar_pose.matrix(), self.lidar_pose.translation)
         self.verifier = verifier
         self.camera: CameraModel | None = None
         self.matcher = NearestImageMatcher(max_time_offset, camera_timeout)
@@ -325,7 +319,7 @@ class DetectionEngine:
             raise DetectorError('no laser detector configured')
         hyp = self.laser.detect(ranges, angle_min, angle_increment, range_min, range_max)
         self._check_order('scan', stamp)
-        return self._submit(stamp, _to_detections(hyp, *self._laser_rt))
+        return self._submit(stamp, to_detections(hyp, self.laser_pose))
 
     def process_points(self, stamp: float, points_xyz: np.ndarray, ring: np.ndarray) -> list[tuple[float, np.ndarray]]:
         """Detect people in a multi-layer cloud (lidar frame, m). Raises OutOfOrderError, ScanError."""
@@ -333,7 +327,7 @@ class DetectionEngine:
             raise DetectorError('no LIDAR detector configured')
         hyp = self.lidar.detect(points_xyz, ring)
         self._check_order('points', stamp)
-        return self._submit(stamp, _to_detections(hyp, *self._lidar_rt))
+        return self._submit(stamp, to_detections(hyp, self.lidar_pose))
 
     def add_image(self, stamp: float, image: np.ndarray) -> list[tuple[float, np.ndarray]]:
         """Add a camera image (uint8, the camera model's size). Raises CameraError, OutOfOrderError."""
