@@ -7,7 +7,10 @@ Targets (issue 7): the full sensor chain at least 10x real time; the 10-hour col
 ``pedsem replay`` session in this process, as ``make demo`` runs it. For comparison the sensor
 bag is also replayed with the laser scanner alone (the LIDAR cloud and the camera remapped away),
 in the same run, and with the 4-layer LIDAR and the camera but no laser scanner (the paper's
-vehicle). Every figure comes from the sessions' own timers (report.json).
+vehicle). Side by side, the full chain is also replayed strictly serially: the detector's
+engine in the node's own process (``worker_process: false``) and a wait after every message
+(``PLAY_BATCH = 1``), as before the helper process; the ratio of the two is printed. Every
+figure comes from the sessions' own timers (report.json).
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
+import pedsem_ros.replay.session as session  # noqa: E402
 from pedsem_ros.demo import ensure_track_collection  # noqa: E402
 from pedsem_ros.replay.session import ReplayOptions, ReplaySession  # noqa: E402
 
@@ -34,6 +38,17 @@ NO_LASER_SCANNER = {'scan': 'unused/scan'}   # the paper's vehicle: 4-layer LIDA
 def replay(bag: Path, out: Path, **kwargs) -> dict:
     options = ReplayOptions(bags=[bag], out=out, progress=False, **kwargs)
     return ReplaySession(options, log=lambda text: None).run()
+
+
+def replay_serially(bag: Path, out: Path, work: Path) -> dict:
+    """The drive with the detector in process and a wait after every message."""
+    params = work / 'detector_in_process.yaml'
+    params.write_text('detector_node:\n  ros__parameters:\n    worker_process: false\n')
+    batch, session.PLAY_BATCH = session.PLAY_BATCH, 1
+    try:
+        return replay(bag, out, params_file=params)
+    finally:
+        session.PLAY_BATCH = batch
 
 
 def line(name: str, report: dict) -> str:
@@ -57,6 +72,7 @@ def main() -> int:
     if not args.skip_sensors:
         bag = ROOT / 'bags' / 'demo_campus' / 'bag'
         results.append(('sensors: LIDAR + camera + laser', replay(bag, work / 'sensors_full')))
+        results.append(('sensors: full, serial (no helper)', replay_serially(bag, work / 'sensors_serial', work)))
         results.append(('sensors: laser only', replay(bag, work / 'sensors_laser', remap=LASER_ONLY)))
         results.append(('sensors: LIDAR + camera, no laser', replay(bag, work / 'sensors_lidar_camera',
                                                                     remap=NO_LASER_SCANNER)))
@@ -68,10 +84,19 @@ def main() -> int:
     for name, report in results:
         print(line(name, report))
     print()
+    named = dict(results)
+    if 'sensors: LIDAR + camera + laser' in named:
+        new, old = named['sensors: LIDAR + camera + laser'], named['sensors: full, serial (no helper)']
+        for key in ('play_s', 'total_s'):
+            print(f'serial / helper, {key}: {old["timings"][key]:.1f} / {new["timings"][key]:.1f} s = '
+                  f'{old["timings"][key] / new["timings"][key]:.2f}x')
     for name, report in results:
         if name == 'sensors: LIDAR + camera + laser':
-            rate = report['simulated_seconds'] / report['timings']['total_s']
-            print(f'target: full sensor chain >= 10x real time: {rate:.1f}x -> {"met" if rate >= 10 else "NOT met"}')
+            sim, t = report['simulated_seconds'], report['timings']
+            rate, play_rate = sim / t['total_s'], sim / t['play_s']
+            print(f'target: full sensor chain >= 10x real time: end to end (start-up, play, learning, mapping) '
+                  f'{rate:.1f}x -> {"met" if rate >= 10 else "NOT met"}; '
+                  f'the chain playing the bag {play_rate:.1f}x -> {"met" if play_rate >= 10 else "NOT met"}')
         if name.startswith('tracks'):
             total = report['timings']['total_s']
             print(f'target: 10-hour collection mapped in < 120 s: {total:.1f} s -> {"met" if total < 120 else "NOT met"}')

@@ -94,3 +94,5 @@ detector_node:
     camera_min_score: 0.05
     # publish pedestrians/detection_markers for RViz
     publish_markers: true
+    # run the detection engine in a helper process, on another core; detections are then published, in order, as the engine finishes them (read-only)
+    worker_process: true

@@ -24,6 +24,9 @@ detector_node:
     camera_frame: 'camera_optical'
     # optical frame: z forward, x right, y down -> roll -90 deg, yaw -90 deg relative to base_link
     camera_pose: [1.8, 0.0, 1.25, -1.5707963267948966, 0.0, -1.5707963267948966]
+    # the detection engine runs in a helper process, on the second core, so detection does not
+    # hold the interpreter lock the other nodes of `pedsem live` need (false: in-process)
+    worker_process: true
 
 tracker_node:
   ros__parameters:

@@ -35,7 +35,7 @@ tracker_node:
     max_tracks: 500
     # seconds of odometry kept for interpolation, s [0.5 .. 600.0]
     odom_buffer_duration: 10.0
-    # how far a detection stamp may lie beyond the odometry, s [0.0 .. 1.0]
+    # at the end of data (flush), how far a held detection stamp may lie beyond the odometry, s [0.0 .. 1.0]
     odom_max_extrapolation: 0.05
     # detection messages held while the odometry catches up [1 .. 1000]
     max_held_detections: 10

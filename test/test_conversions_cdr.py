@@ -139,3 +139,92 @@ def test_view_reader_hands_other_encapsulations_to_the_deserializer():
     assert read(bytes(data)) == 'rclpy object' and seen == [Odometry]
     assert isinstance(read(serialize_message(Odometry())), cdr.Odometry) and len(seen) == 1
     assert cdr.view_reader(String, deserialize_message) is None
+
+
+@pytest.mark.parametrize('frame_id', ['laser', '', 'las', 'l' * 6])
+@pytest.mark.parametrize('n_intensities', [0, 5])
+def test_laserscan_view_equals_rclpy(frame_id, n_intensities):
+    from sensor_msgs.msg import LaserScan
+    rng = np.random.default_rng(len(frame_id) + n_intensities)
+    msg = LaserScan()
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_000, 123_456_789
+    msg.angle_min, msg.angle_max, msg.angle_increment = -2.35, 2.35, 0.0043
+    msg.time_increment, msg.scan_time, msg.range_min, msg.range_max = 1e-5, 0.066, 0.05, 30.0
+    ranges = rng.uniform(0.0, 30.0, 1081).astype(np.float32)
+    ranges[::7] = np.nan
+    ranges[::11] = np.inf
+    msg.ranges = ranges.tolist()
+    msg.intensities = rng.uniform(0.0, 1.0, n_intensities).astype(np.float32).tolist()
+    view = cdr.decode_laserscan(serialize_message(msg))
+    back = deserialize_message(serialize_message(msg), LaserScan)
+    assert view.header == cdr.Header(cdr.Time(1_700_000_000, 123_456_789), frame_id)
+    for name in ('angle_min', 'angle_max', 'angle_increment', 'time_increment', 'scan_time', 'range_min',
+                 'range_max'):
+        assert getattr(view, name) == getattr(back, name)
+    np.testing.assert_array_equal(view.ranges, np.asarray(back.ranges, dtype=np.float32))
+    np.testing.assert_array_equal(view.intensities, np.asarray(back.intensities, dtype=np.float32))
+    assert not view.ranges.flags.writeable
+
+
+@pytest.mark.parametrize('frame_id,fmt', [('camera_optical', 'bgr8; jpeg compressed bgr8'), ('', 'png'), ('c', '')])
+def test_compressed_image_view_equals_rclpy(frame_id, fmt):
+    from sensor_msgs.msg import CompressedImage
+    msg = CompressedImage()
+    msg.header.frame_id, msg.format = frame_id, fmt
+    msg.header.stamp.sec = 17
+    msg.data = bytes(range(256)) * 3 + b'\x01'
+    view = cdr.decode_compressed_image(serialize_message(msg))
+    assert view.header == cdr.Header(cdr.Time(17, 0), frame_id) and view.format == fmt
+    assert bytes(view.data) == bytes(msg.data)
+
+
+@pytest.mark.parametrize('model,n_d', [('plumb_bob', 5), ('', 0), ('rational_polynomial', 8)])
+def test_camera_info_view_equals_rclpy(model, n_d):
+    from sensor_msgs.msg import CameraInfo
+    rng = np.random.default_rng(n_d)
+    msg = CameraInfo()
+    msg.header.frame_id = 'camera_optical'
+    msg.height, msg.width, msg.distortion_model = 480, 640, model
+    msg.d = rng.normal(size=n_d).tolist()
+    msg.k, msg.r, msg.p = rng.normal(size=9), rng.normal(size=9), rng.normal(size=12)
+    msg.binning_x, msg.binning_y = 2, 3
+    msg.roi.x_offset, msg.roi.y_offset, msg.roi.height, msg.roi.width, msg.roi.do_rectify = 4, 5, 6, 7, True
+    view = cdr.decode_camera_info(serialize_message(msg))
+    assert (view.height, view.width, view.distortion_model, view.binning_x, view.binning_y) == (480, 640, model, 2, 3)
+    for name in ('d', 'k', 'r', 'p'):
+        np.testing.assert_array_equal(getattr(view, name), np.asarray(getattr(msg, name)))
+    assert view.roi == cdr.RegionOfInterest(4, 5, 6, 7, True)
+
+
+def test_truncated_laserscan_raises_cdr_error():
+    from sensor_msgs.msg import LaserScan
+    msg = LaserScan()
+    msg.ranges = [1.0] * 100
+    data = serialize_message(msg)
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_laserscan(data[:-40])
+
+
+def test_big_endian_scan_and_camera_info_decode():
+    from sensor_msgs.msg import CameraInfo, LaserScan
+    store = get_typestore(Stores.ROS2_JAZZY)
+    scan = LaserScan()
+    scan.header.frame_id, scan.angle_min, scan.range_max = 'laser', -1.5, 30.0
+    scan.ranges = [1.0, 2.5, float('inf')]
+    info = CameraInfo()
+    info.header.frame_id, info.width, info.height = 'cam', 320, 240
+    info.d = [0.1, -0.2, 0.0, 0.0, 0.01]
+    info.k = [300.0, 0.0, 160.0, 0.0, 300.0, 120.0, 0.0, 0.0, 1.0]
+    for msg, name, decode in ((scan, 'sensor_msgs/msg/LaserScan', cdr.decode_laserscan),
+                              (info, 'sensor_msgs/msg/CameraInfo', cdr.decode_camera_info)):
+        little = serialize_message(msg)
+        big = bytes(store.serialize_cdr(store.deserialize_cdr(little, name), name, little_endian=False))
+        assert big[:2] == b'\x00\x00'
+        a, b = decode(little), decode(big)
+        for field in a._fields:
+            x, y = getattr(a, field), getattr(b, field)
+            if isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y)
+            else:
+                assert x == y

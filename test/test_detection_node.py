@@ -70,6 +70,11 @@ class Harness:
         p = self.node.params
         return {'scan': p.use_laser_scan, 'points': p.use_point_cloud}.get(key, p.use_camera)
 
+    def settle(self) -> None:
+        """Wait until the helper process (worker_process) has handled every message sent."""
+        if self.node.uses_worker:
+            assert self.node._worker.wait_idle(5.0)
+
     def send(self, key: str, msg) -> None:
         topic = self.pub[key].topic_name
         before = self.node.input_counts[topic]
@@ -82,8 +87,14 @@ def rng():
     return np.random.default_rng(7)
 
 
-def test_scan_in_detections_out(ros, rng):
-    h = Harness(ros, use_point_cloud=False, use_camera=False)
+@pytest.fixture(params=[False, True], ids=['in_process', 'helper_process'])
+def worker(request):
+    """The detection engine in this process, or in a helper process (``worker_process``)."""
+    return request.param
+
+
+def test_scan_in_detections_out(ros, rng, worker):
+    h = Harness(ros, worker_process=worker, use_point_cloud=False, use_camera=False)
     h.send('scan', scan_msg(person_scan(np.array([[2.5, 0.0]]), rng), 100.0))
     assert ros.spin_until(lambda: len(h.out.messages) == 1, 5.0)
     msg = h.out.messages[0]
@@ -97,8 +108,8 @@ def test_scan_in_detections_out(ros, rng):
     assert np.all(det['confidence'] >= h.node.params.min_confidence)
 
 
-def test_bad_scans_are_counted_not_fatal(ros, rng):
-    h = Harness(ros, use_point_cloud=False, use_camera=False)
+def test_bad_scans_are_counted_not_fatal(ros, rng, worker):
+    h = Harness(ros, worker_process=worker, use_point_cloud=False, use_camera=False)
     good = person_scan(np.array([[2.0, 0.5]]), rng)
     h.send('scan', scan_msg(np.full(N_BEAMS, np.nan), 1.0))           # all NaN: counted, published empty
     h.send('scan', scan_msg(np.full(N_BEAMS, np.inf), 2.0))           # all inf: counted, published empty
@@ -124,8 +135,8 @@ def test_bad_scans_are_counted_not_fatal(ros, rng):
     assert sizes[:2] == [0, 0] and sizes[2] >= 1 and sizes[3] >= 1
 
 
-def test_point_cloud_input_and_bad_clouds(ros, rng):
-    h = Harness(ros, use_laser_scan=False, use_camera=False)
+def test_point_cloud_input_and_bad_clouds(ros, rng, worker):
+    h = Harness(ros, worker_process=worker, use_laser_scan=False, use_camera=False)
     xyz, ring = lidar_body_cloud(rng, np.array([[8.0, 0.0]]))
     cloud = np.zeros(len(xyz), dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4'), ('intensity', '<f4'),
                                       ('ring', '<u2')])
@@ -150,8 +161,8 @@ def test_point_cloud_input_and_bad_clouds(ros, rng):
     assert len(decode_detections(h.out.messages[2])) == 0
 
 
-def test_camera_images_bad_images_and_laser_only_fallback(ros, rng):
-    h = Harness(ros, use_point_cloud=False, use_camera=True)
+def test_camera_images_bad_images_and_laser_only_fallback(ros, rng, worker):
+    h = Harness(ros, worker_process=worker, use_point_cloud=False, use_camera=True)
     scan = person_scan(np.array([[2.0, 0.0]]), rng)
     # before any CameraInfo: laser-only, published at once
     h.send('scan', scan_msg(scan, 1.0))
@@ -178,6 +189,7 @@ def test_camera_images_bad_images_and_laser_only_fallback(ros, rng):
     det = decode_detections(h.out.messages[1])
     assert np.any(det['camera'] == 0)  # a grey image rejects the person: a verdict was made
     h.send('image', array_to_image(grey[:, :, 0], 'mono8', 'camera_optical', to_time_msg(2.0)))  # out of order
+    h.settle()
     assert h.node.error_counts == {'wrong_frame': 1, 'bad_camera_info': 1, 'bad_image': 3, 'out_of_order': 1}
     # the camera stops: after camera_timeout the scans pass at once without a verdict
     h.send('scan', scan_msg(scan, 10.0))
@@ -185,8 +197,8 @@ def test_camera_images_bad_images_and_laser_only_fallback(ros, rng):
     assert np.all(decode_detections(h.out.messages[2])['camera'] == -1)
 
 
-def test_parameters_are_validated_and_applied(ros, rng):
-    h = Harness(ros, use_point_cloud=False, use_camera=False)
+def test_parameters_are_validated_and_applied(ros, rng, worker):
+    h = Harness(ros, worker_process=worker, use_point_cloud=False, use_camera=False)
     node = h.node
     bad = node.set_parameters([Parameter('max_leg_separation', value=-1.0)])
     assert not bad[0].successful

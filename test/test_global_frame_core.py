@@ -77,13 +77,13 @@ class _World:
 
 
 def _feed(gf, world, t_end, loc_rate=5.0, loc_latency=0.12, loc_gap=None, jump_at=None, jump=(0.0, 0.0),
-          track_id=7, jump_until=float('inf')):
+          track_id=7, jump_until=float('inf'), track_latency=0.03):
     """Interleave 50 Hz odometry, 12.5 Hz tracked messages and delayed localisation, by arrival time."""
     events = []
     for t in np.arange(0.0, t_end, 0.02):
         events.append((t, 0, 'odom', t))
     for k, t in enumerate(np.arange(0.0, t_end, 0.08)):
-        events.append((t + 0.03, 1, 'track', t, k))
+        events.append((t + track_latency, 1, 'track', t, k))
     for t in np.arange(0.0, t_end, 1.0 / loc_rate):
         if loc_gap is not None and loc_gap[0] <= t < loc_gap[1]:
             continue
@@ -257,3 +257,20 @@ def test_bad_input_is_rejected_with_reasons():
     assert gf.pending == 3 and gf.counts['dropped_queue_full'] == 1
     with pytest.raises(ValueError):
         GlobalFrameTransformer(max_hold_time=0.0)
+
+
+@pytest.mark.parametrize('scenario', [dict(loc_gap=(2.0, 5.0)), dict(jump_at=3.0, jump=(2.0, 0.0)),
+                                      dict(jump_at=3.0, jump=(2.0, 0.0), jump_until=3.5)],
+                         ids=['dropout', 'jump', 'transient_jump'])
+def test_how_late_tracked_messages_arrive_does_not_change_what_is_released(scenario):
+    """The hold is counted from each message's stamp: a tracker that publishes later (a detector in
+    a helper process, a batched replay) gives the same map-frame messages, splits and drops."""
+    world = _World()
+    results = []
+    for latency in (0.03, 0.4):
+        gf = GlobalFrameTransformer(max_hold_time=0.5, max_localisation_age=1.0, jump_confirm_time=1.0)
+        released = _feed(gf, world, 8.0, track_latency=latency, **scenario)
+        results.append(([(r.stamp, r.kind, r.epoch, r.fix_age, r.rows.tobytes()) for r in released],
+                        dict(gf.counts)))
+    assert results[0] == results[1]
+    assert len(results[0][0]) > 50

@@ -201,6 +201,23 @@ def test_sensor_bag_replay_runs_the_whole_chain(tmp_path):
         assert store.integrity_ok() and len(store) == report['counts']['tracks_total']
     assert not (out / 'tracks.sqlite3-wal').exists()
 
+    # The detector's engine ran in a helper process, ahead of the rest of the graph; in this
+    # process, with the player waiting after every message, the maps are the same, bit for bit.
+    params = tmp_path / 'in_process.yaml'
+    params.write_text('detector_node:\n  ros__parameters:\n    worker_process: false\n')
+    serial = tmp_path / 'serial'
+    import pedsem_ros.replay.session as session
+    batch, session.PLAY_BATCH = session.PLAY_BATCH, 1
+    try:
+        assert pedsem(['replay', str(DEMO / 'bag'), '--out', str(serial), '--quiet', '--no-record',
+                       '--params', str(params), '--domain-id', '66']) == 0
+    finally:
+        session.PLAY_BATCH = batch
+    assert _report(serial)['counts'] == report['counts']
+    for name in [*LAYERS, *(f'{layer}_probability' for layer in LAYERS)]:
+        assert (serial / f'{name}.pgm').read_bytes() == (out / f'{name}.pgm').read_bytes(), name
+    assert (serial / 'activity.npz').read_bytes() == (out / 'activity.npz').read_bytes()
+
 
 # ---------------------------------------------------------------- reliability
 def _fails_cleanly(args: list[str], out: Path, capsys, *expected: str) -> str:

@@ -82,3 +82,42 @@ def test_ledger_counts_messages_already_in_flight_when_created(ros):
     ledger.wait(ros.executor, timeout=5.0)
     assert ledger.missing() == {}
     ledger.close()
+
+
+def test_wait_may_leave_background_work_unfinished_up_to_a_bound(ros):
+    import threading
+    from pedsem_ros.replay.engine import OrderedBatch  # noqa: F401 - the module's other export
+    source, nodes = _graph(ros)
+    ledger = Quiescence(nodes)
+    for _ in range(3):
+        nodes[1].background_started()     # e.g. a detector's messages in its helper process
+    source.pub.publish(String(data='x'))
+    ledger.wait(ros.executor, timeout=5.0, background=3)   # the messages are processed; 3 may run on
+    assert ledger.quiescent and ledger.background == 3
+    with pytest.raises(ReplayStall, match='3 messages in a helper process'):
+        ledger.wait(ros.executor, timeout=0.3)
+    # finished from another thread (the helper's reader), the wait returns
+    timer = threading.Timer(0.2, lambda: [nodes[1].background_finished() for _ in range(3)])
+    timer.start()
+    ledger.wait(ros.executor, timeout=5.0)
+    assert ledger.background == 0
+    timer.join()
+    ledger.close()
+
+
+def test_ordered_batch_never_gives_a_node_two_topics():
+    from pedsem_ros.replay.engine import OrderedBatch
+    batch = OrderedBatch({'/odom': ['tracker', 'global_frame'], '/scan': ['detector'],
+                          '/points': ['detector'], '/pose': ['global_frame']}, limit=4)
+    for topic in ('/odom', '/scan', '/odom', '/scan'):
+        assert batch.fits(topic)
+        batch.add(topic, topic)
+    assert not batch.fits('/odom')                      # full
+    assert batch.take() == ['/odom', '/scan', '/odom', '/scan'] and batch.messages == []
+    batch.add('/scan', 1)
+    assert batch.fits('/odom') and batch.fits('/unsubscribed')
+    assert not batch.fits('/points')                    # the detector already has /scan in it
+    batch.add('/odom', 2)
+    assert not batch.fits('/pose')                      # global_frame has /odom
+    batch.take()
+    assert batch.fits('/points') and batch.fits('/pose')

@@ -125,6 +125,33 @@ def test_tracker_node_tracks_in_odom_with_ego_motion(ros):
     assert any(m.ns == 'velocity' for m in marks.last.markers)
 
 
+def test_tracks_do_not_depend_on_whether_detections_or_odometry_arrive_first(ros):
+    """Detections wait for odometry at or after their stamp (interpolated, never extrapolated):
+    the same stream gives the same tracks however the two topics interleave."""
+    scene = Scene()
+    outputs = []
+    for detections_first in (False, True):
+        tracker = TrackerNode(context=ros.context, parameter_overrides=[Parameter('publish_markers', value=False)])
+        sent = []
+        tracker.pub_tracks.publish = sent.append
+        tracker._on_odometry(odom_msg(T0 - 0.02, scene.vehicle_odom(-0.02)))
+        for k in range(30):
+            t = 0.08 * k
+            detections = det_msg(T0 + t, scene.walkers_base(t))
+            odometry = [odom_msg(T0 + t + 0.02 * j, scene.vehicle_odom(t + 0.02 * j)) for j in range(4)]
+            if detections_first:   # odometry reaches only t - 0.02: held until the next odometry
+                tracker._on_detections(detections)
+                assert len(sent) == k
+            for j, msg in enumerate(odometry):
+                tracker._on_odometry(msg)
+                if j == 0 and not detections_first:
+                    tracker._on_detections(detections)
+        assert tracker.error_counts == {}
+        outputs.append([bytes(m) for m in sent])
+        tracker.destroy_node()
+    assert len(outputs[0]) == 30 and outputs[0] == outputs[1]
+
+
 def _bad_cloud(frame='base_link'):
     msg = PointCloud2()
     msg.header.frame_id = frame

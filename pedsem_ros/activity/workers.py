@@ -6,15 +6,11 @@ lock, so threads of one process run them one at a time. Worker processes run the
 the process: in ``pedsem live`` a learning round no longer competes with the perception callbacks.
 
 One pool of worker processes is shared by every :class:`~pedsem_ros.activity.activity_model.ActivityModel`
-of the process. Its workers come from a ``forkserver`` (a clean, single-threaded server process
-that has imported the GP code once), never from a ``fork`` of a process that runs DDS threads.
-Workers ignore SIGINT: Ctrl-C is the parent's to handle, and the parent ends them with
-:func:`shutdown_process_pool`. A worker whose parent was killed outright ends by itself.
-
-A new ``forkserver`` (or ``spawn``) process normally imports the parent's ``__main__`` module
-again, which runs a script without an ``if __name__ == '__main__'`` guard a second time, inside
-the worker. The workers need nothing from ``__main__``, so :func:`submit` hides it while a
-worker starts: any script may run a replay or a learner.
+of the process. Its workers start as every helper process of the graph does
+(:mod:`pedsem_ros.core.processes`): from a ``forkserver``, without the parent's ``__main__``
+(:func:`submit` hides it, so any script may run a replay or a learner), ignoring SIGINT, and
+ending by themselves when the parent is killed outright. The parent ends them with
+:func:`shutdown_process_pool`.
 
 The functions that run in a worker (:func:`fit_gp`, :func:`predict_gp`) are plain functions of
 arrays, so a worker's result is the same as the threads' (the tests check it bit for bit).
@@ -23,18 +19,13 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import multiprocessing
-import multiprocessing.connection
-import os
-import signal
-import sys
 import threading
-import types
 from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from ..core import processes
 from ..core.grid import GridGeometry
 from .gp import SparseGPRegressor
 
@@ -48,9 +39,6 @@ __all__ = ['BACKENDS', 'blas_limit', 'fit_gp', 'predict_gp', 'process_pool', 'su
 
 #: Values of ``ActivityModel(backend=...)`` and of the learner's ``gp_backend`` parameter.
 BACKENDS = ('threads', 'processes')
-
-#: Modules the forkserver imports once, so that each worker starts with them loaded.
-_PRELOAD = ['pedsem_ros.activity.gp', 'pedsem_ros.activity.workers']
 
 _lock = threading.RLock()
 _pool: ProcessPoolExecutor | None = None
@@ -79,33 +67,6 @@ def predict_gp(gp: SparseGPRegressor, geometry: GridGeometry,
         return gp.predict_grid(geometry)
 
 
-def _start_worker() -> None:
-    """Initialiser of every worker: ignore Ctrl-C, and end with the parent process.
-
-    A parent killed with SIGKILL (or by the OOM killer) cannot shut the pool down, and an idle
-    worker would wait for work forever (it holds its own task queue open). The parent's sentinel
-    becomes ready when the parent is gone; a thread waits for it and ends the worker.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = multiprocessing.parent_process()
-    if parent is None or parent.sentinel is None:
-        return
-
-    def end_with_parent() -> None:
-        multiprocessing.connection.wait([parent.sentinel])
-        os._exit(0)
-
-    threading.Thread(target=end_with_parent, name='end_with_parent', daemon=True).start()
-
-
-def _context() -> multiprocessing.context.BaseContext:
-    method = 'forkserver' if 'forkserver' in multiprocessing.get_all_start_methods() else 'spawn'
-    context = multiprocessing.get_context(method)
-    if method == 'forkserver':
-        context.set_forkserver_preload(_PRELOAD)
-    return context
-
-
 def process_pool(workers: int) -> ProcessPoolExecutor:
     """The shared pool of ``workers`` worker processes (made, or remade for another size, on demand).
 
@@ -116,23 +77,12 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     with _lock:
         if _pool is None or _pool_workers != workers:
             old = _pool
-            _pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_start_worker)
+            _pool = ProcessPoolExecutor(max_workers=workers, mp_context=processes.context(),
+                                        initializer=processes.start_helper)
             _pool_workers = workers
             if old is not None:
                 old.shutdown(wait=False, cancel_futures=True)
         return _pool
-
-
-@contextlib.contextmanager
-def _main_module_hidden() -> Iterator[None]:
-    """While workers start, ``__main__`` is an empty module: they do not import the parent's script."""
-    main = sys.modules.get('__main__')
-    sys.modules['__main__'] = types.ModuleType('__main__')
-    try:
-        yield
-    finally:
-        if main is not None:
-            sys.modules['__main__'] = main
 
 
 def submit(workers: int, function: Callable[..., Any], *args: Any) -> Future:
@@ -140,7 +90,7 @@ def submit(workers: int, function: Callable[..., Any], *args: Any) -> Future:
     does not run the parent's ``__main__`` again. ``function`` must be importable (not from ``__main__``)."""
     with _lock:
         pool = process_pool(workers)
-        with _main_module_hidden():
+        with processes.main_module_hidden():
             return pool.submit(function, *args)
 
 
@@ -156,7 +106,7 @@ def warm_up_process_pool(workers: int) -> threading.Thread:
     """
     def start() -> None:
         with contextlib.suppress(Exception):  # a failure shows again, and is handled, at the first fit
-            if _context().get_start_method() == 'forkserver':
+            if processes.context().get_start_method() == 'forkserver':
                 from multiprocessing import forkserver
                 forkserver.ensure_running()  # outside the lock: the server takes a second to start
             # Submitted together, the no-ops find no idle worker: each starts one.

@@ -6,12 +6,14 @@ where taking the bytes themselves costs about 20 us (``bench/bench_message_codec
 graph receives odometry at 50 Hz in two nodes and passes every detection and track message on
 as a ``PointCloud2``, so these conversions are a large share of a replay.
 
-:func:`decode_pointcloud2`, :func:`decode_odometry` and :func:`decode_pose_with_covariance_stamped`
-read the serialized bytes (plain CDR, either byte order) into light, read-only *views*: named
+:func:`decode_pointcloud2`, :func:`decode_odometry`, :func:`decode_pose_with_covariance_stamped`,
+and the detector's inputs :func:`decode_laserscan`, :func:`decode_compressed_image` and
+:func:`decode_camera_info` read the serialized bytes (plain CDR, either byte order) into light, read-only *views*: named
 tuples with the field names of the ROS message (``msg.header.stamp.sec``,
 ``msg.pose.pose.position.x``, ``msg.fields[i].datatype`` ...), so code written for the message
-objects reads them unchanged. Covariances are numpy arrays, as in rclpy; a cloud's ``data`` is
-a ``memoryview`` of the received bytes. :func:`encode_pointcloud2` writes a structured array
+objects reads them unchanged. Covariances, a scan's ranges and a camera's matrices are numpy
+arrays (read-only, a scan's sharing the received bytes); a cloud's or an image's ``data`` is a
+``memoryview`` of the received bytes. :func:`encode_pointcloud2` writes a structured array
 straight to the bytes a ``PointCloud2`` publisher sends.
 
 A payload in another encapsulation (XCDR2, parameter lists) raises :class:`CdrUnsupported`:
@@ -28,8 +30,10 @@ import numpy as np
 
 __all__ = ['CdrError', 'CdrUnsupported', 'Time', 'Header', 'PointField', 'PointCloud2', 'Point', 'Quaternion',
            'Pose', 'PoseWithCovariance', 'Vector3', 'Twist', 'TwistWithCovariance', 'Odometry',
-           'PoseWithCovarianceStamped', 'decode_pointcloud2', 'decode_odometry',
-           'decode_pose_with_covariance_stamped', 'encode_pointcloud2', 'DECODERS', 'type_name', 'view_reader']
+           'PoseWithCovarianceStamped', 'LaserScan', 'CompressedImage', 'RegionOfInterest', 'CameraInfo',
+           'decode_pointcloud2', 'decode_odometry', 'decode_pose_with_covariance_stamped', 'decode_laserscan',
+           'decode_compressed_image', 'decode_camera_info', 'encode_pointcloud2', 'DECODERS', 'type_name',
+           'view_reader']
 
 
 class CdrError(ValueError):
@@ -120,6 +124,47 @@ class PoseWithCovarianceStamped(NamedTuple):
     pose: PoseWithCovariance
 
 
+class LaserScan(NamedTuple):
+    header: Header
+    angle_min: float
+    angle_max: float
+    angle_increment: float
+    time_increment: float
+    scan_time: float
+    range_min: float
+    range_max: float
+    ranges: np.ndarray       # float32, read-only, shares the bytes
+    intensities: np.ndarray
+
+
+class CompressedImage(NamedTuple):
+    header: Header
+    format: str
+    data: memoryview
+
+
+class RegionOfInterest(NamedTuple):
+    x_offset: int
+    y_offset: int
+    height: int
+    width: int
+    do_rectify: bool
+
+
+class CameraInfo(NamedTuple):
+    header: Header
+    height: int
+    width: int
+    distortion_model: str
+    d: np.ndarray
+    k: np.ndarray
+    r: np.ndarray
+    p: np.ndarray
+    binning_x: int
+    binning_y: int
+    roi: RegionOfInterest
+
+
 _CDR_BE, _CDR_LE = b'\x00\x00', b'\x00\x01'
 # Byte order -> compiled formats.
 _U32 = {'<': struct.Struct('<I'), '>': struct.Struct('>I')}
@@ -129,6 +174,10 @@ _FIELD_TAIL = {'<': struct.Struct('<IB3xI'), '>': struct.Struct('>IB3xI')}  # of
 _STEPS = {'<': struct.Struct('<III'), '>': struct.Struct('>III')}        # point_step, row_step, n data
 _POSE_TWIST = {'<': struct.Struct('<7d36d6d36d'), '>': struct.Struct('>7d36d6d36d')}  # Odometry
 _POSE_COVARIANCE = {'<': struct.Struct('<7d36d'), '>': struct.Struct('>7d36d')}
+_SCAN_GEOMETRY = {'<': struct.Struct('<7f'), '>': struct.Struct('>7f')}    # angle_min .. range_max
+_IMAGE_SIZE = {'<': struct.Struct('<II'), '>': struct.Struct('>II')}       # height, width
+_CAMERA_MATRICES = {'<': struct.Struct('<30d'), '>': struct.Struct('>30d')}  # k, r, p
+_CAMERA_TAIL = {'<': struct.Struct('<6I?'), '>': struct.Struct('>6I?')}    # binning x y, roi
 
 
 class _Reader:
@@ -179,6 +228,18 @@ class _Reader:
         view = self.buf[self.pos:end]
         self.pos = end
         return view
+
+    def array(self, kind: str, size: int) -> np.ndarray:
+        """A ``sequence<kind>`` (``'f'`` float32, ``'d'`` float64) at the cursor, as a read-only array."""
+        (n,) = self.unpack(_U32, 4)
+        if n:  # the elements are aligned to their size (an empty sequence has no padding)
+            self.pos += -(self.pos - 4) % size
+        end = self.pos + n * size
+        if end > len(self.buf):
+            raise CdrError(f'{n} elements announced at byte {self.pos}, {len(self.buf) - self.pos} bytes present')
+        values = np.frombuffer(self.buf, dtype=np.dtype(kind).newbyteorder(self.order), count=n, offset=self.pos)
+        self.pos = end
+        return values
 
     def header(self) -> Header:
         sec, nanosec = self.unpack(_STAMP, 4)
@@ -249,8 +310,43 @@ def decode_pose_with_covariance_stamped(data: bytes | memoryview) -> PoseWithCov
     return PoseWithCovarianceStamped(header, _pose_with_covariance(v, 0))
 
 
+def decode_laserscan(data: bytes | memoryview) -> LaserScan:
+    """Serialized ``sensor_msgs/LaserScan`` -> :class:`LaserScan` view (``ranges`` share the bytes)."""
+    r = _Reader(data)
+    header = r.header()
+    geometry = r.unpack(_SCAN_GEOMETRY, 4)
+    ranges = r.array('f', 4)
+    intensities = r.array('f', 4)
+    return LaserScan(header, *geometry, ranges, intensities)
+
+
+def decode_compressed_image(data: bytes | memoryview) -> CompressedImage:
+    """Serialized ``sensor_msgs/CompressedImage`` -> :class:`CompressedImage` view (``data`` shares the bytes)."""
+    r = _Reader(data)
+    header = r.header()
+    fmt = r.string()
+    (n,) = r.unpack(_U32, 4)
+    return CompressedImage(header, fmt, r.octets(n))
+
+
+def decode_camera_info(data: bytes | memoryview) -> CameraInfo:
+    """Serialized ``sensor_msgs/CameraInfo`` -> :class:`CameraInfo` view."""
+    r = _Reader(data)
+    header = r.header()
+    height, width = r.unpack(_IMAGE_SIZE, 4)
+    model = r.string()
+    d = r.array('d', 8)
+    m = np.array(r.unpack(_CAMERA_MATRICES, 8))
+    bx, by, x0, y0, h, w, rectify = r.unpack(_CAMERA_TAIL, 4)
+    return CameraInfo(header, height, width, model, d, m[:9], m[9:18], m[18:], bx, by,
+                      RegionOfInterest(x0, y0, h, w, bool(rectify)))
+
+
 #: ROS type name -> decoder of its serialized bytes into a view.
 DECODERS = {
+    'sensor_msgs/msg/LaserScan': decode_laserscan,
+    'sensor_msgs/msg/CompressedImage': decode_compressed_image,
+    'sensor_msgs/msg/CameraInfo': decode_camera_info,
     'sensor_msgs/msg/PointCloud2': decode_pointcloud2,
     'nav_msgs/msg/Odometry': decode_odometry,
     'geometry_msgs/msg/PoseWithCovarianceStamped': decode_pose_with_covariance_stamped,

@@ -14,7 +14,7 @@ from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import Header
 
 __all__ = ['ImageError', 'ENCODINGS', 'image_to_array', 'array_to_image',
-           'compressed_to_array', 'array_to_compressed', 'to_bgr8']
+           'compressed_to_array', 'decode_compressed', 'array_to_compressed', 'to_bgr8']
 
 
 class ImageError(ValueError):
@@ -96,15 +96,20 @@ def to_bgr8(pixels: np.ndarray, encoding: str) -> np.ndarray:
 
 def compressed_to_array(msg: CompressedImage) -> tuple[np.ndarray, str]:
     """Decode a compressed image -> ``(pixels, encoding)`` with encoding ``bgr8`` or ``mono8``."""
-    fmt = (msg.format or '').lower()
+    return decode_compressed(msg.format, msg.data)
+
+
+def decode_compressed(image_format: str, data) -> tuple[np.ndarray, str]:
+    """Decode the ``format`` and ``data`` (any bytes-like) of a compressed image -> ``(pixels, encoding)``."""
+    fmt = (image_format or '').lower()
     if fmt and not any(k in fmt for k in ('jpeg', 'jpg', 'png')):
-        raise ImageError(f'unsupported compressed format {msg.format!r} (jpeg or png expected)')
-    buffer = np.frombuffer(memoryview(msg.data).cast('B'), dtype=np.uint8)
+        raise ImageError(f'unsupported compressed format {image_format!r} (jpeg or png expected)')
+    buffer = np.frombuffer(memoryview(data).cast('B'), dtype=np.uint8)
     if buffer.size == 0:
         raise ImageError('compressed image has no data')
     pixels = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
     if pixels is None:
-        raise ImageError(f'cannot decode compressed image ({buffer.size} bytes, format {msg.format!r})')
+        raise ImageError(f'cannot decode compressed image ({buffer.size} bytes, format {image_format!r})')
     if pixels.ndim == 2:
         return pixels, 'mono8'
     if pixels.shape[2] == 4:

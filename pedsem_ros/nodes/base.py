@@ -158,7 +158,8 @@ class PedsemNode(Node):
         self.input_counts: collections.Counter[str] = collections.Counter()
         self.output_counts: collections.Counter[str] = collections.Counter()
         #: Objects told of every counted message: ``published(topic)`` and ``processed(topic)``,
-        #: and of bytes a ``view`` subscription could not read: ``undecodable(topic, type, error)``.
+        #: of bytes a ``view`` subscription could not read: ``undecodable(topic, type, error)``,
+        #: and of work outside the callbacks: ``background_started()``, ``background_finished()``.
         self.io_listeners: list[Any] = []
         self.subscribed_topics: list[str] = []
         self._reliable_inputs = bool(reliable_inputs)
@@ -271,6 +272,18 @@ class PedsemNode(Node):
         publisher.publish = counted_publish
         return publisher
 
+    def background_started(self) -> None:
+        """Tell the ``io_listeners`` that work of this node goes on outside its callbacks (a helper
+        process); each call is matched by one :meth:`background_finished`, made after the work's
+        results are published."""
+        for listener in self.io_listeners:
+            listener.background_started()
+
+    def background_finished(self) -> None:
+        """One piece of background work has ended (see :meth:`background_started`)."""
+        for listener in self.io_listeners:
+            listener.background_finished()
+
     def io_snapshot(self) -> tuple[dict[str, int], dict[str, int]]:
         """Copies of ``(input_counts, output_counts)``, taken under the lock."""
         with self._io_lock:
@@ -278,13 +291,19 @@ class PedsemNode(Node):
 
     # ---- bad input -----------------------------------------------------------------------------
     def count_error(self, reason: str, message: str) -> None:
-        """Count one rejected input under ``reason`` and log it (at most once per period per reason)."""
-        self.error_counts[reason] += 1
+        """Count one rejected input under ``reason`` and log it (at most once per period per reason).
+
+        Safe from any thread (a helper process's results are handled on a reader thread)."""
         now = time.monotonic()
-        last = self._last_error_log.get(reason)
-        if last is None or now - last >= self.ERROR_LOG_PERIOD:
-            self._last_error_log[reason] = now
-            self.get_logger().error(f'{message} [{reason}: {self.error_counts[reason]} so far]')
+        with self._io_lock:
+            self.error_counts[reason] += 1
+            count = self.error_counts[reason]
+            last = self._last_error_log.get(reason)
+            log = last is None or now - last >= self.ERROR_LOG_PERIOD
+            if log:
+                self._last_error_log[reason] = now
+        if log:
+            self.get_logger().error(f'{message} [{reason}: {count} so far]')
 
     # ---- life cycle ----------------------------------------------------------------------------
     def on_shutdown(self) -> None:

@@ -24,19 +24,18 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image, LaserScan, Point
 from visualization_msgs.msg import MarkerArray
 
 from pedsem_ros import topics
-from pedsem_ros.conversions import markers
+from pedsem_ros.conversions import cdr, markers
 from pedsem_ros.conversions.encoding import encode_detections
-from pedsem_ros.conversions.image import ImageError, compressed_to_array, image_to_array, to_bgr8
+from pedsem_ros.conversions.image import ImageError, image_to_array
 from pedsem_ros.conversions.pointcloud import PointCloudError, pointcloud2_to_array
 from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node, share_directory
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
-from pedsem_ros.perception.camera_verification import (CameraError, CameraModel, HogVerifier, OutOfOrderError,
-                                                       VerificationParams)
-from pedsem_ros.perception.detector import (DetectionEngine, LaserDetectorParams, LaserPersonDetector,
-                                            LidarDetectorParams, LidarPersonDetector)
+from pedsem_ros.perception.camera_verification import CameraError, CameraModel
+from pedsem_ros.perception.detection_worker import (DetectionJobRunner, DetectionWorker, JobResult, MessageError,
+                                                    cloud_xyz_ring, detection_pixels)
+from pedsem_ros.perception.detector import DetectionEngine
 from pedsem_ros.perception.leg_classifier import ModelFormatError, TreeEnsembleClassifier
-from pedsem_ros.perception.segmentation import ScanError, SegmentationParams, valid_return_mask
 
 __all__ = ['DetectorNode', 'scan_arrays', 'cloud_arrays', 'image_pixels', 'camera_model', 'model_path', 'main']
 
@@ -45,50 +44,40 @@ BODY_MODEL = 'body_detector.json'
 IMAGE_ENCODINGS = ('bgr8', 'rgb8', 'mono8', '8UC1', '8UC3', 'rgba8', 'bgra8')
 
 
-class MessageError(ValueError):
-    """A message the node cannot use; ``reason`` is the error counter."""
-
-    def __init__(self, reason: str, message: str) -> None:
-        super().__init__(message)
-        self.reason = reason
-
-
 def scan_arrays(msg: LaserScan) -> tuple[np.ndarray, float, float, float, float]:
     """``(ranges m, angle_min rad, angle_increment rad, range_min m, range_max m)`` of a LaserScan."""
     return (np.asarray(msg.ranges, dtype=np.float64), float(msg.angle_min), float(msg.angle_increment),
             float(msg.range_min), float(msg.range_max))
 
 
-def cloud_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
-    """``(points (M, 3) m, ring (M,))`` of a multi-layer cloud with fields x y z ring."""
+def _cloud(msg: PointCloud2) -> np.ndarray:
+    """The structured point array of a cloud message."""
     try:
-        cloud = pointcloud2_to_array(msg, native=True).reshape(-1)
+        return pointcloud2_to_array(msg, native=True)
     except PointCloudError as err:
         raise MessageError('bad_encoding', f'point cloud: {err}') from err
-    names = cloud.dtype.names or ()
-    missing = [n for n in ('x', 'y', 'z', 'ring') if n not in names]
-    if missing:
-        raise MessageError('bad_encoding', f'point cloud lacks fields {missing} (has {list(names)})')
-    if cloud.dtype['ring'].kind not in 'ui':
-        raise MessageError('bad_encoding', f"point cloud field ring must be an integer, got {cloud.dtype['ring']}")
-    xyz = np.column_stack((cloud['x'], cloud['y'], cloud['z'])).astype(np.float64)
-    return xyz, cloud['ring'].astype(np.int64)
 
 
-def image_pixels(msg: Image | CompressedImage) -> np.ndarray:
-    """8-bit pixels (H, W) or (H, W, 3) BGR of an Image or CompressedImage."""
+def cloud_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (M, 3) m, ring (M,))`` of a multi-layer cloud with fields x y z ring."""
+    return cloud_xyz_ring(_cloud(msg))
+
+
+def _image_job_pixels(msg: Image | CompressedImage | cdr.CompressedImage) -> tuple[str | None, Any]:
+    """``(encoding, pixels)`` of a raw image, or ``(None, (format, data))`` of a compressed one."""
+    if isinstance(msg, (CompressedImage, cdr.CompressedImage)):
+        return None, (msg.format, np.frombuffer(memoryview(msg.data).cast('B'), dtype=np.uint8))
+    if msg.encoding not in IMAGE_ENCODINGS:
+        raise MessageError('bad_image', f'image encoding {msg.encoding!r} is not one of {IMAGE_ENCODINGS}')
     try:
-        if isinstance(msg, CompressedImage):
-            pixels, encoding = compressed_to_array(msg)
-        else:
-            if msg.encoding not in IMAGE_ENCODINGS:
-                raise MessageError('bad_image', f'image encoding {msg.encoding!r} is not one of {IMAGE_ENCODINGS}')
-            pixels, encoding = image_to_array(msg), msg.encoding
-        if encoding in ('mono8', '8UC1'):
-            return pixels.reshape(pixels.shape[0], pixels.shape[1])
-        return to_bgr8(pixels, encoding)
+        return msg.encoding, image_to_array(msg)
     except ImageError as err:
         raise MessageError('bad_image', f'image: {err}') from err
+
+
+def image_pixels(msg: Image | CompressedImage | cdr.CompressedImage) -> np.ndarray:
+    """8-bit pixels (H, W) or (H, W, 3) BGR of an Image or CompressedImage."""
+    return detection_pixels(*_image_job_pixels(msg))
 
 
 def camera_model(msg: CameraInfo, camera_pose: list[float]) -> CameraModel:
@@ -203,24 +192,34 @@ class DetectorNode(PedsemNode):
         Param('camera_max_verifications', 10, 'hypotheses checked per image at most (best first)', min=0, max=200),
         Param('camera_min_score', 0.05, 'hypotheses with a lower laser score are not checked', min=0.0, max=1.0),
         Param('publish_markers', True, 'publish pedestrians/detection_markers for RViz'),
+        Param('worker_process', True, 'run the detection engine in a helper process, on another core; '
+              'detections are then published, in order, as the engine finishes them', read_only=True),
     )
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
         self.processed = 0
-        self.engine = self._build_engine()
+        # The engine runs here, or in a helper process (worker_process); the runner here then
+        # only mirrors the configuration (``engine``) and takes over if the helper ends.
+        self._runner = DetectionJobRunner(self._engine_config())
+        self._worker: DetectionWorker | None = None
+        self._camera_model: CameraModel | None = None
+        self._camera_key: tuple | None = None   # the CameraInfo and pose the model was made from
         self._camera_live = False
         self.pub_detections = self.create_publisher(PointCloud2, topics.DETECTIONS, STREAM_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, topics.DETECTION_MARKERS, STREAM_QOS)
         p = self.params
+        if p.worker_process:
+            self._start_worker()
         if p.use_laser_scan:
-            self.create_subscription(LaserScan, topics.SCAN, self._on_scan, SENSOR_QOS)
+            self.create_subscription(LaserScan, topics.SCAN, self._on_scan, SENSOR_QOS, view=True)
         if p.use_point_cloud:
             self.create_subscription(PointCloud2, topics.LIDAR_POINTS, self._on_points, SENSOR_QOS, view=True)
         if p.use_camera:
-            self.create_subscription(CameraInfo, topics.CAMERA_INFO, self._on_camera_info, SENSOR_QOS)
+            self.create_subscription(CameraInfo, topics.CAMERA_INFO, self._on_camera_info, SENSOR_QOS, view=True)
             self.create_subscription(Image, topics.CAMERA_IMAGE, self._on_image, SENSOR_QOS)
-            self.create_subscription(CompressedImage, topics.CAMERA_IMAGE_COMPRESSED, self._on_image, SENSOR_QOS)
+            self.create_subscription(CompressedImage, topics.CAMERA_IMAGE_COMPRESSED, self._on_image, SENSOR_QOS,
+                                     view=True)
             self.get_logger().info('laser-only mode until a CameraInfo and images arrive on '
                                    f'{self.resolve_topic_name(topics.CAMERA_INFO)}')
         else:
@@ -229,50 +228,80 @@ class DetectorNode(PedsemNode):
         if not sources:
             self.get_logger().warning('use_laser_scan and use_point_cloud are both false: nothing to detect')
 
+    @property
+    def engine(self) -> DetectionEngine:
+        """The engine of this process (with ``worker_process``, its configuration only)."""
+        return self._runner.engine
+
+    @property
+    def uses_worker(self) -> bool:
+        """Whether the engine runs in a helper process now."""
+        return self._worker is not None
+
     def reset(self) -> None:
         """Forget every per-drive state (scan and image pairing, stamps); used between replayed drives."""
-        self.engine = self._build_engine()
+        self._camera_model = None
+        self._camera_key = None
         self._camera_live = False
+        self._run(('rebuild', self._engine_config(), False))
 
     # ------------------------------------------------------------------ configuration
-    def _build_engine(self) -> DetectionEngine:
-        p = self.params
-        laser = lidar = None
-        if p.use_laser_scan:
-            seg = SegmentationParams(jump_distance=p.laser_jump_distance, jump_distance_per_m=p.laser_jump_distance_per_m,
-                                     max_beam_gap=p.laser_max_beam_gap, min_points=p.laser_min_points)
-            laser = LaserPersonDetector(
-                TreeEnsembleClassifier.load(model_path(p.leg_model_path, LEG_MODEL)),
-                LaserDetectorParams(segmentation=seg, max_cluster_width=p.max_cluster_width,
-                                    min_leg_probability=p.min_leg_probability, max_leg_separation=p.max_leg_separation,
-                                    single_leg_weight=p.single_leg_weight, nms_radius=p.nms_radius))
-        if p.use_point_cloud:
-            seg = SegmentationParams(jump_distance=p.lidar_jump_distance, jump_distance_per_m=p.lidar_jump_distance_per_m,
-                                     max_beam_gap=p.lidar_max_beam_gap, min_points=p.lidar_min_points)
-            lidar = LidarPersonDetector(
-                TreeEnsembleClassifier.load(model_path(p.body_model_path, BODY_MODEL)),
-                LidarDetectorParams(segmentation=seg, angle_increment=p.lidar_angle_increment,
-                                    layer_merge_distance=p.lidar_layer_merge_distance,
-                                    max_object_width=p.lidar_max_object_width, nms_radius=p.nms_radius))
-        verifier = None
-        if p.use_camera:
-            verifier = HogVerifier(VerificationParams(
-                person_height=p.person_height, person_width=p.person_width, min_box_height=p.hog_min_box_height,
-                min_visible_fraction=p.hog_min_visible_fraction, scale_step=p.hog_scale_step,
-                min_scale=p.hog_min_scale, max_scale=p.hog_max_scale, win_stride=p.hog_win_stride,
-                hit_threshold=p.hog_hit_threshold, max_offset=p.hog_max_offset,
-                verified_log_odds=p.camera_verified_log_odds, rejected_log_odds=p.camera_rejected_log_odds,
-                max_verifications=p.camera_max_verifications, min_score=p.camera_min_score))
-        return DetectionEngine(laser, lidar, p.laser_pose, p.lidar_pose, verifier,
-                               max_time_offset=p.camera_max_time_offset, camera_timeout=p.camera_timeout,
-                               min_confidence=p.min_confidence)
+    def _engine_config(self) -> dict[str, Any]:
+        """The parameter values the engine is built from, with the model files resolved."""
+        config = dict(vars(self.params))
+        config['leg_model_path'] = str(model_path(self.params.leg_model_path, LEG_MODEL))
+        config['body_model_path'] = str(model_path(self.params.body_model_path, BODY_MODEL))
+        return config
 
     def on_parameters_changed(self, names: list[str]) -> None:
-        # Rebuild the detectors with the new values; keep the camera model and publish what waits.
-        camera = self.engine.camera
-        self._publish(self.engine.flush())
-        self.engine = self._build_engine()
-        self.engine.camera = camera
+        # A new engine with the new values; it keeps the camera model, and what waits is published.
+        self._run(('rebuild', self._engine_config(), True))
+
+    def _start_worker(self) -> None:
+        try:
+            self._worker = DetectionWorker(self._engine_config(), self._on_worker_result, self._on_worker_lost)
+        except (OSError, RuntimeError) as err:  # no process can start here: detect in this process
+            self.get_logger().warning(f'detection engine stays in this process (no helper process: {err})')
+
+    # ------------------------------------------------------------------ jobs
+    def _run(self, job: tuple) -> None:
+        """Run a job in the helper process (its result comes back later) or here, at once."""
+        worker = self._worker
+        if worker is not None:
+            if job[0] == 'rebuild':  # the runner here keeps mirroring the configuration
+                self._runner.run(job)
+            self.background_started()
+            if worker.submit(job):
+                return
+            self.background_finished()
+        self._handle(self._runner.run(job))
+
+    def _on_worker_result(self, result: JobResult) -> None:
+        """A result from the helper process (on its reader thread)."""
+        try:
+            self._handle(result)
+        finally:
+            self.background_finished()
+
+    def _on_worker_lost(self, lost: int, why: str) -> None:
+        """The helper process ended: detect in this process from now on (on the reader thread)."""
+        self._worker = None
+        self._runner = DetectionJobRunner(self._engine_config())
+        self._runner.engine.camera = self._camera_model
+        for _ in range(lost):
+            self.count_error('engine_lost', f'{why}: a message it was detecting in is lost')
+            self.background_finished()
+        self.get_logger().error(f'{why}; {lost} messages lost, detecting in this process from now on')
+
+    def _handle(self, result: JobResult) -> None:
+        for reason, text in result.errors:
+            self.count_error(reason, text)
+        if result.camera_first and self._camera_model is not None:
+            self.get_logger().info(f'camera info received ({self._camera_model.width} x '
+                                   f'{self._camera_model.height}): camera verification on')
+        if result.camera_live is not None:
+            self._note_camera_state(result.camera_live)
+        self._publish(result.released)
 
     # ------------------------------------------------------------------ callbacks
     def _check_frame(self, frame_id: str, expected: str, what: str) -> bool:
@@ -293,74 +322,49 @@ class DetectorNode(PedsemNode):
             self.count_error('bad_scan', f'LaserScan rejected: {ranges.size} ranges do not span angle_min '
                                          f'{angle_min:.4f} .. angle_max {msg.angle_max:.4f} rad at {angle_increment:.6f}')
             return
-        if not np.any(valid_return_mask(ranges, range_min, range_max)):
-            # Still a scan ("nothing this cycle"), published empty; counted because a blind sensor is news.
-            self.count_error('no_valid_returns', 'LaserScan has no valid return (all NaN, inf, 0 or max range)')
-        try:
-            released = self.engine.process_scan(time_msg_to_sec(msg.header.stamp), ranges, angle_min,
-                                                angle_increment, range_min, range_max)
-        except ScanError as err:
-            self.count_error('bad_scan', f'LaserScan rejected: {err}')
-            return
-        except OutOfOrderError as err:
-            self.count_error('out_of_order', f'LaserScan rejected: {err}')
-            return
-        self._note_camera_state(time_msg_to_sec(msg.header.stamp))
-        self._publish(released)
+        self._run(('scan', time_msg_to_sec(msg.header.stamp), ranges, angle_min, angle_increment,
+                   range_min, range_max))
 
     def _on_points(self, msg: PointCloud2) -> None:
         if not self._check_frame(msg.header.frame_id, self.params.lidar_frame, 'PointCloud2'):
             return
-        try:
-            xyz, ring = cloud_arrays(msg)
-            if len(xyz) and not np.any(np.all(np.isfinite(xyz), axis=1)):
-                self.count_error('no_valid_returns', 'PointCloud2 has no finite point')
-            released = self.engine.process_points(time_msg_to_sec(msg.header.stamp), xyz, ring)
-        except MessageError as err:
-            self.count_error(err.reason, str(err))
-            return
-        except ScanError as err:
-            self.count_error('bad_scan', f'PointCloud2 rejected: {err}')
-            return
-        except OutOfOrderError as err:
-            self.count_error('out_of_order', f'PointCloud2 rejected: {err}')
-            return
-        self._note_camera_state(time_msg_to_sec(msg.header.stamp))
-        self._publish(released)
+        if isinstance(msg, cdr.PointCloud2):  # the runner decodes the points (bytes: a job is pickled)
+            cloud = msg._replace(data=bytes(msg.data))
+        else:
+            try:
+                cloud = _cloud(msg)
+            except MessageError as err:
+                self.count_error(err.reason, str(err))
+                return
+        self._run(('points', time_msg_to_sec(msg.header.stamp), cloud))
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         if not self._check_frame(msg.header.frame_id, self.params.camera_frame, 'CameraInfo'):
             return
+        key = (tuple(msg.k), tuple(msg.d), int(msg.width), int(msg.height), tuple(self.params.camera_pose))
+        if key == self._camera_key:
+            return  # the camera the engine has (CameraInfo comes with every image)
         try:
             model = camera_model(msg, list(self.params.camera_pose))
         except MessageError as err:
             self.count_error(err.reason, str(err))
             return
-        first = self.engine.camera is None
-        self.engine.camera = model
-        if first:
-            self.get_logger().info(f'camera info received ({model.width} x {model.height}): camera verification on')
+        self._camera_model, self._camera_key = model, key
+        self._run(('camera', model))
 
     def _on_image(self, msg: Image | CompressedImage) -> None:
         if not self._check_frame(msg.header.frame_id, self.params.camera_frame, 'image'):
             return
-        if self.engine.camera is None:
+        if self._camera_model is None:
             return  # no intrinsics yet: laser-only mode (logged at start-up)
         try:
-            released = self.engine.add_image(time_msg_to_sec(msg.header.stamp), image_pixels(msg))
+            encoding, pixels = _image_job_pixels(msg)
         except MessageError as err:
             self.count_error(err.reason, str(err))
             return
-        except CameraError as err:
-            self.count_error('bad_image', f'image rejected: {err}')
-            return
-        except OutOfOrderError as err:
-            self.count_error('out_of_order', f'image rejected: {err}')
-            return
-        self._publish(released)
+        self._run(('image', time_msg_to_sec(msg.header.stamp), encoding, pixels))
 
-    def _note_camera_state(self, stamp: float) -> None:
-        live = self.engine.camera_enabled and self.engine.matcher.camera_active(stamp)
+    def _note_camera_state(self, live: bool) -> None:
         if live != self._camera_live and self.params.use_camera:
             if live:
                 self.get_logger().info('images arriving: detections are camera-verified')
@@ -394,7 +398,21 @@ class DetectorNode(PedsemNode):
         return markers.marker_array(out, frame, stamp)
 
     def on_shutdown(self) -> None:
-        self._publish(self.engine.flush())
+        """Publish what still waits for an image, and end the helper process."""
+        self._run(('flush',))
+        self._stop_worker()
+
+    def _stop_worker(self, timeout: float = 10.0) -> None:
+        worker, self._worker = self._worker, None
+        if worker is None:
+            return
+        if not worker.wait_idle(timeout):
+            self.get_logger().error(f'the detection engine did not finish within {timeout:.0f} s')
+        worker.close()
+
+    def destroy_node(self) -> None:
+        self._stop_worker(timeout=1.0)
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,7 +4,10 @@ Subscribes ``pedestrians/detections`` (``base_link``) and ``odom``; publishes
 ``pedestrians/tracked`` (``odom``) and ``pedestrians/track_markers``. Each detection message is
 moved into ``odom`` with the odometry pose interpolated at its stamp and fused by
 :class:`pedsem_ros.perception.tracking.MultiTargetTracker`. A detection message whose stamp the
-odometry has not reached yet waits (at most ``max_held_detections`` messages) for the odometry.
+odometry has not reached yet waits (at most ``max_held_detections`` messages) for the odometry;
+the pose is always interpolated, never extrapolated, so the tracks do not depend on which of
+the two arrived first. :meth:`TrackerNode.flush` (end of data) extrapolates the last ones by up
+to ``odom_max_extrapolation``.
 """
 from __future__ import annotations
 
@@ -100,7 +103,8 @@ class TrackerNode(PedsemNode):
               min=0.05, max=20.0),
         Param('max_tracks', 500, 'live tracks at most; further births are refused', min=1, max=100000),
         Param('odom_buffer_duration', 10.0, 'seconds of odometry kept for interpolation, s', min=0.5, max=600.0),
-        Param('odom_max_extrapolation', 0.05, 'how far a detection stamp may lie beyond the odometry, s',
+        Param('odom_max_extrapolation', 0.05, 'at the end of data (flush), how far a held detection stamp '
+              'may lie beyond the odometry, s',
               min=0.0, max=1.0),
         Param('max_held_detections', 10, 'detection messages held while the odometry catches up', min=1, max=1000),
         Param('publish_markers', True, 'publish pedestrians/track_markers for RViz'),
@@ -165,12 +169,21 @@ class TrackerNode(PedsemNode):
             self.count_error('no_odometry', f'no odometry reached the detections at {old_stamp:.3f} s')
         self._drain()
 
-    def _drain(self) -> None:
-        """Process held detection messages in order, as far as the odometry covers them."""
+    def flush(self) -> None:
+        """Process the held detections the odometry nearly covers (end of data): at most
+        ``odom_max_extrapolation`` beyond the newest odometry."""
+        self._drain(extrapolation=self.params.odom_max_extrapolation)
+
+    def _drain(self, extrapolation: float = 0.0) -> None:
+        """Process held detection messages in order, as far as the odometry covers them.
+
+        A message waits until odometry at or after its stamp has arrived, so the pose is always
+        interpolated: its result does not depend on whether the detections or the odometry came
+        first (live, a detector in a helper process, or a replay that lets it run ahead)."""
         while self._held:
             stamp, detections = self._held[0]
             newest = self.odometry.newest
-            if newest is None or stamp > newest + self.params.odom_max_extrapolation:
+            if newest is None or stamp > newest + extrapolation:
                 return
             self._held.popleft()
             try:

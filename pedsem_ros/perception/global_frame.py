@@ -8,9 +8,11 @@ turn the localisation pose into ``T_map_odom``, and is interpolated there
 (:class:`pedsem_ros.core.pose_buffer.PoseBuffer`).
 
 Holding and dropping. A message at t is released as soon as a fix at or after t has been
-resolved (then the latest fix at or before t is final). Until then it is held, for at most
-``max_hold_time`` seconds of data time ("now" is the newest stamp seen on any input). When the
-hold expires, the message is released with the latest fix at or before t if that fix is at most
+resolved (then the latest fix at or before t is final). Until then it is held, until "now" (the
+newest stamp seen on any input) reaches t + ``max_hold_time``. The hold is counted from the
+message's stamp, not from its arrival, so the result does not depend on how late the message
+came (a detector in a helper process, a replay that publishes several messages at once). When
+the hold expires, the message is released with the latest fix at or before t if that fix is at most
 ``max_localisation_age`` old (odometry bridges a short localisation drop-out); otherwise it is
 dropped with a counted reason: ``no_localisation`` (no fix at or before t) or
 ``stale_localisation``. Messages are released in stamp order; a message older than one already
@@ -126,14 +128,13 @@ def transform_track_rows(rows: np.ndarray, transform: Pose2D) -> np.ndarray:
 class _Held:
     stamp: float
     rows: np.ndarray
-    arrived: float          # data time ("now") when it arrived
 
 
 class GlobalFrameTransformer:
     """Odometry + localisation -> ``T_map_odom``; held tracked messages -> ``map``.
 
     Args:
-        max_hold_time: longest a tracked message waits for localisation, s of data time.
+        max_hold_time: longest a tracked message waits for localisation, s of data time after its stamp.
         max_localisation_age: oldest fix (relative to the message) still used when the hold
             expires, s.
         jump_distance: a localisation correction larger than this starts a new epoch, m.
@@ -242,7 +243,7 @@ class GlobalFrameTransformer:
             raise GlobalFrameError('out_of_order', f'tracked message at {stamp:.3f} s is older than the '
                                                    f'previous one ({self._held[-1].stamp:.3f} s)')
         self._advance(stamp)
-        self._held.append(_Held(stamp, rows, self.now_))
+        self._held.append(_Held(stamp, rows))
         while len(self._held) > int(self.max_pending):
             self._held.popleft()
             self.counts['dropped_queue_full'] += 1
@@ -336,7 +337,7 @@ class GlobalFrameTransformer:
         newest_fix = self._fix_stamps[-1] if self._fix_stamps else -math.inf
         while self._held:
             held = self._held[0]
-            expired = force or (self.now_ - held.arrived >= self.max_hold_time)
+            expired = force or (self.now_ - held.stamp >= self.max_hold_time)
             decided = newest_fix >= held.stamp      # the latest fix at or before the stamp is final
             if not (decided or expired):
                 break

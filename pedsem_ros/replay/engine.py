@@ -9,6 +9,18 @@ before the next message goes out, so no queue ever overflows, whatever the QoS d
 makes replay deterministic: the order in which callbacks run no longer depends on middleware
 timing.
 
+Work a node does outside its callbacks (the detector's engine in a helper process) is counted
+too (``background_started`` / ``background_finished``). The player may run ahead of it by a few
+messages (``wait(..., background=N)``): the helper detects while the graph handles the next
+messages, and the nodes downstream order their input by stamps, not by arrival. Before anything
+that needs the whole stream (flushing the aggregator, learning) the player waits for all of it.
+
+The player need not wait after every message: it publishes an :class:`OrderedBatch` and then
+waits once. The executor may run the callbacks of messages published together in its own
+order across subscriptions (rclpy's EventsExecutor takes a subscription's queued messages
+together), so a batch never gives one node messages on two topics: every node still gets its
+inputs in bag order.
+
 Latched depth-1 topics (maps) are excluded. There a newer message replaces an older one by
 design, so a count cannot say when they are done. The replay session synchronises them
 explicitly at the end.
@@ -25,7 +37,7 @@ from rclpy.task import Future
 
 from ..nodes.base import PedsemNode
 
-__all__ = ['ReplayStall', 'Quiescence']
+__all__ = ['ReplayStall', 'Quiescence', 'OrderedBatch']
 
 
 class ReplayStall(RuntimeError):
@@ -52,6 +64,8 @@ class Quiescence:
             t for n in self.nodes for t in n.subscribed_topics if t not in self.ignore_topics)
         self._lock = threading.Lock()
         self._idle: Future | None = None   # completed when the graph becomes quiescent
+        self._background = 0                # background work started and not finished
+        self._background_allowed = 0        # how much of it ``_idle`` may leave unfinished
         with self._lock:
             for node in self.nodes:
                 node.io_listeners.append(self)
@@ -83,10 +97,27 @@ class Quiescence:
                 self._outstanding[topic] = before - 1
                 if before == 1:
                     self._busy_topics -= 1
-                    if self._busy_topics == 0:
-                        idle, self._idle = self._idle, None
+                    idle = self._settled_idle()
             if idle is not None:
                 idle.set_result(True)
+
+    def background_started(self) -> None:
+        with self._lock:
+            self._background += 1
+
+    def background_finished(self) -> None:
+        with self._lock:
+            self._background -= 1
+            idle = self._settled_idle()
+        if idle is not None:
+            idle.set_result(True)
+
+    def _settled_idle(self) -> Future | None:
+        """Under the lock: the waiting future, taken, if the graph is now settled enough for it."""
+        if self._idle is not None and self._busy_topics == 0 and self._background <= self._background_allowed:
+            idle, self._idle = self._idle, None
+            return idle
+        return None
 
     def undecodable(self, topic: str, type_name: str, error: str) -> None:
         """A node skipped bytes on ``topic`` that are not a ``type_name``: kept (the first) for the player."""
@@ -116,25 +147,69 @@ class Quiescence:
         """``{topic: (expected, processed)}`` for every topic that still has messages in flight."""
         return {t: (exp, got) for t, (exp, got) in self._counts().items() if got < exp}
 
-    def wait(self, executor: Executor, timeout: float = 60.0) -> None:
-        """Spin ``executor`` until nothing is in flight; :class:`ReplayStall` after ``timeout`` s.
+    @property
+    def background(self) -> int:
+        """Background work started and not yet finished."""
+        return self._background
 
-        The executor runs callbacks until a future completes, which :meth:`processed` completes
-        when the last busy topic becomes idle: one call into the executor, not one per callback.
+    def wait(self, executor: Executor, timeout: float = 60.0, background: int = 0) -> None:
+        """Spin ``executor`` until nothing is in flight and at most ``background`` pieces of
+        background work are unfinished; :class:`ReplayStall` after ``timeout`` s.
+
+        The executor runs callbacks until a future completes, which :meth:`processed` (or
+        :meth:`background_finished`) completes when the graph has settled: one call into the
+        executor, not one per callback.
         """
-        if self._busy_topics == 0:
+        if self._busy_topics == 0 and self._background <= background:
             return
         deadline = time.monotonic() + timeout
-        while self._busy_topics:
+        while True:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 detail = ', '.join(f'{t}: {got}/{exp}' for t, (exp, got) in sorted(self.missing().items()))
+                if self._background > background:
+                    detail = ', '.join(filter(None, [detail, f'{self._background} messages in a helper process']))
                 raise ReplayStall(f'the node graph stopped processing messages for {timeout:.0f} s '
                                   f'(processed/expected: {detail})')
             idle = Future()
             with self._lock:
-                if self._busy_topics == 0:
+                if self._busy_topics == 0 and self._background <= background:
                     return
                 self._idle = idle
+                self._background_allowed = background
             executor.spin_until_future_complete(idle, timeout_sec=remaining)
             self.spins += 1
+
+
+class OrderedBatch:
+    """Bag messages published together before one wait, without reordering any node's inputs.
+
+    ``subscribers`` maps each topic to the names of the nodes subscribing to it. A message on
+    ``topic`` fits the batch if the batch holds fewer than ``limit`` messages and no node that
+    subscribes to ``topic`` has a message of another topic in it. ``/clock`` is not batched
+    (the player publishes it between messages); only stamps taken from a node's clock can see
+    a tick earlier or later.
+    """
+
+    def __init__(self, subscribers: dict[str, Iterable[str]], limit: int) -> None:
+        self._subscribers = {topic: tuple(names) for topic, names in subscribers.items()}
+        self.limit = int(limit)
+        self.messages: list = []
+        self._topic_of: dict[str, str] = {}    # node name -> its topic in this batch
+
+    def fits(self, topic: str) -> bool:
+        """Whether a message on ``topic`` may join the batch."""
+        if len(self.messages) >= self.limit:
+            return False
+        return all(self._topic_of.get(name, topic) == topic for name in self._subscribers.get(topic, ()))
+
+    def add(self, topic: str, message: object) -> None:
+        for name in self._subscribers.get(topic, ()):
+            self._topic_of[name] = topic
+        self.messages.append(message)
+
+    def take(self) -> list:
+        """The batch's messages; the batch is empty again."""
+        messages, self.messages = self.messages, []
+        self._topic_of = {}
+        return messages

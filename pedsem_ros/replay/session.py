@@ -34,7 +34,7 @@ from ..bag import BagError, BagReader, message_class
 from ..conversions.cdr import CdrError, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
 from ..nodes.base import PedsemNode
-from .engine import Quiescence, ReplayStall
+from .engine import OrderedBatch, Quiescence, ReplayStall
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .player import BagPlayerNode
 from .recorder import RecorderNode
@@ -47,6 +47,15 @@ REPLAY_DOMAINS = range(201, 233)
 
 #: Seconds the graph may stay busy with one replayed message before its bytes are checked (s).
 DECODE_CHECK_AFTER = 2.0
+#: Bag messages published at most before the player waits for the graph to process them
+#: (:class:`~pedsem_ros.replay.engine.OrderedBatch`: each node still gets its inputs in bag
+#: order). One wait for several messages saves a call into the executor per message. Far below
+#: every subscription's history depth, so nothing is overwritten.
+PLAY_BATCH = 16
+#: Messages a helper process (the detector's engine) may still be working on when the player
+#: sends the next one. The graph handles other messages meanwhile; downstream nodes order their
+#: input by stamps, so the outputs do not depend on it (tests compare with the helper off).
+HELPER_LEAD = 8
 #: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
 _read_cloud = view_reader(PointCloud2, deserialize_message)
 
@@ -55,6 +64,17 @@ def _undecodable(message: Any, error: Any) -> ReplayInputError:
     """The input error of a bag message whose bytes are not its type."""
     return ReplayInputError(f'cannot decode the {message.msgtype} message on {message.topic!r} '
                             f'at {message.t_ns * 1e-9:.3f} s: {error}')
+
+
+def _decode_error(message: Any) -> Exception | None:
+    """Why rclpy cannot deserialise a bag message's bytes, or None (also for a message object)."""
+    if not isinstance(message.msg, bytes):
+        return None
+    try:
+        deserialize_message(message.msg, message_class(message.msgtype))
+    except Exception as err:  # noqa: BLE001 - any failure of the decoder is the same finding
+        return err
+    return None
 
 
 @dataclasses.dataclass
@@ -310,10 +330,15 @@ class ReplaySession:
         period_ns = max(1, int(o.clock_period * 1e9))
         done = 0
         sim_seconds = 0.0
+        subscribers: dict[str, list[str]] = {}
+        for node in nodes:
+            for topic in node.subscribed_topics:
+                subscribers.setdefault(topic, []).append(node.get_name())
         for index, plan in enumerate(self.plans):
             if index > 0 and mode == 'sensors':
                 self._between_drives(executor, quiescence, nodes)
             next_tick = None
+            batch = OrderedBatch(subscribers, PLAY_BATCH)   # published since the last wait
             # Ground-truth people are kept (as compact arrays) only when the report can score
             # detections and tracks against them: that needs the output bag.
             truth_topics = {t for t, g in plan.ground_truth.items()
@@ -335,16 +360,20 @@ class ReplaySession:
                         if next_tick is None or message.t_ns >= next_tick:
                             player.publish_clock(message.t_ns)
                             next_tick = message.t_ns + period_ns
-                            quiescence.wait(executor, timeout=o.stall_timeout)
                         target = plan.play[message.topic]
                         msg = message.msg
                         if target == topics.COMPLETED_TRACKS and len(self.plans) > 1:
                             msg = self._renumber_tracks(index, msg)  # ids are unique within one bag
+                        resolved = player.resolve_topic_name(target)
+                        if not batch.fits(resolved):
+                            self._wait_after_publish(executor, quiescence, batch.take())
                         player.publish(target, msg)
-                        self._wait_after_publish(executor, quiescence, message)
+                        batch.add(resolved, message)
                         done += 1
                         self.replayed_sim_s = sim_seconds + (message.t_ns - plan.start_ns) * 1e-9
                         progress.update(done, self.replayed_sim_s)
+                    if batch.messages:
+                        self._wait_after_publish(executor, quiescence, batch.take())
             except BagError as err:
                 raise ReplayInputError(f'{plan.path}: {err}') from err
             sim_seconds += plan.duration_s
@@ -362,8 +391,8 @@ class ReplaySession:
         except CdrError as err:
             raise _undecodable(message, err) from err
 
-    def _wait_after_publish(self, executor: Executor, quiescence: Quiescence, message: Any) -> None:
-        """Wait until the graph has processed ``message``; a message that cannot be decoded is an input error.
+    def _wait_after_publish(self, executor: Executor, quiescence: Quiescence, messages: list[Any]) -> None:
+        """Wait until the graph has processed ``messages``; one that cannot be decoded is an input error.
 
         A node's ``view`` subscription reports bytes it cannot read (the ledger keeps the
         first). A plain subscription drops CDR bytes rclpy cannot deserialise without a word, so
@@ -372,18 +401,17 @@ class ReplaySession:
         """
         first = min(DECODE_CHECK_AFTER, self.options.stall_timeout)
         try:
-            quiescence.wait(executor, timeout=first)
+            quiescence.wait(executor, timeout=first, background=HELPER_LEAD)
             if quiescence.undecodable_input is not None:
-                raise _undecodable(message, quiescence.undecodable_input[2])
+                culprit = next((m for m in messages if _decode_error(m) is not None), messages[-1])
+                raise _undecodable(culprit, quiescence.undecodable_input[2])
             return
         except ReplayStall:
-            if isinstance(message.msg, bytes):
-                cls = message_class(message.msgtype)
-                try:
-                    deserialize_message(message.msg, cls)
-                except Exception as err:  # noqa: BLE001 - any failure of the decoder is the same finding
-                    raise _undecodable(message, err) from err
-        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - first))
+            for message in messages:
+                error = _decode_error(message)
+                if error is not None:
+                    raise _undecodable(message, error) from error
+        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - first), background=HELPER_LEAD)
 
     def _renumber_tracks(self, bag_index: int, msg: Any) -> Any:
         """Give every (bag, track id) a new id, so tracks of different bags never collide."""
@@ -399,17 +427,23 @@ class ReplaySession:
         rows['track_id'] = new_ids
         return encode_completed_tracks(rows, frame_id=msg.header.frame_id or 'map', stamp=msg.header.stamp)
 
-    def _between_drives(self, executor: Executor, quiescence: Quiescence, nodes: list[PedsemNode]) -> None:
-        _call_hook(self.roles['aggregator'], 'flush')
+    def _end_of_drive(self, executor: Executor, quiescence: Quiescence) -> None:
+        """The whole drive through the graph: the helper's last detections, the tracker's last
+        held ones, then the aggregator completes every live track."""
         quiescence.wait(executor, timeout=self.options.stall_timeout)
+        for role in ('tracker', 'aggregator'):
+            _call_hook(self.roles[role], 'flush')
+            quiescence.wait(executor, timeout=self.options.stall_timeout)
+
+    def _between_drives(self, executor: Executor, quiescence: Quiescence, nodes: list[PedsemNode]) -> None:
+        self._end_of_drive(executor, quiescence)
         for role in ('detector', 'tracker', 'global_frame', 'aggregator'):
             _call_hook(self.roles[role], 'reset')
 
     def _finish(self, executor: Executor, quiescence: Quiescence, nodes: list[PedsemNode], mode: str,
                 work: Path) -> dict[str, Any]:
         if mode == 'sensors':
-            _call_hook(self.roles['aggregator'], 'flush')
-            quiescence.wait(executor, timeout=self.options.stall_timeout)
+            self._end_of_drive(executor, quiescence)
         learner, mapper = self.roles['activity_learner'], self.roles['semantic_mapper']
         before = getattr(mapper, 'result_count', 0)
         layers = _call_hook(learner, 'learn_now')

@@ -1,0 +1,136 @@
+"""The detector's engine in a helper process gives what it gives in this process, in order."""
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from pedsem_ros.nodes.detector import BODY_MODEL, LEG_MODEL, DetectorNode, model_path
+from pedsem_ros.perception.camera_verification import CameraModel
+from pedsem_ros.perception.detection_worker import DetectionJobRunner, DetectionWorker, JobResult
+
+from test_detection_detector import ANGLE_MIN, INC, N_BEAMS, lidar_body_cloud, person_scan
+
+
+def _config(**changes) -> dict:
+    config = {p.name: p.default for p in DetectorNode.PARAMETERS}
+    config['leg_model_path'] = str(model_path('', LEG_MODEL))
+    config['body_model_path'] = str(model_path('', BODY_MODEL))
+    config.update(changes)
+    return config
+
+
+def _camera() -> CameraModel:
+    fx = 160.0 / math.tan(math.radians(30.0))
+    return CameraModel.from_camera_info([fx, 0.0, 159.5, 0.0, fx, 119.5, 0.0, 0.0, 1.0], [0.0] * 5, 320, 240,
+                                        _config()['camera_pose'])
+
+
+def _cloud(xyz: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    cloud = np.zeros(len(xyz), dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4'), ('ring', '<u2')])
+    cloud['x'], cloud['y'], cloud['z'], cloud['ring'] = xyz[:, 0], xyz[:, 1], xyz[:, 2], ring
+    return cloud
+
+
+def _jobs() -> list[tuple]:
+    """A drive in miniature: scans, clouds and images in stamp order, with bad input among them."""
+    rng = np.random.default_rng(11)
+    grey = np.full((240, 320, 3), 90, dtype=np.uint8)
+    jobs: list[tuple] = [('camera', _camera())]
+    for k in range(12):
+        t = 10.0 + 0.1 * k
+        people = np.array([[2.0 + 0.05 * k, 0.3], [5.0, -1.0 + 0.05 * k]])
+        jobs.append(('scan', t, person_scan(people, rng), ANGLE_MIN, INC, 0.05, 30.0))
+        xyz, ring = lidar_body_cloud(rng, people + [1.9, 0.0])
+        jobs.append(('points', t + 0.02, _cloud(xyz, ring)))
+        if k % 2 == 0:
+            jobs.append(('image', t + 0.03, 'bgr8', grey))
+    jobs.insert(5, ('scan', 9.0, person_scan(np.array([[3.0, 0.0]]), rng), ANGLE_MIN, INC, 0.05, 30.0))  # old
+    jobs.insert(8, ('points', 10.5, np.zeros(3, dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4')])))     # no ring
+    jobs.insert(9, ('scan', 10.25, np.full(N_BEAMS, np.nan), ANGLE_MIN, INC, 0.05, 30.0))            # blind
+    jobs.append(('flush',))
+    return jobs
+
+
+def _same(a: JobResult, b: JobResult) -> None:
+    assert a.errors == b.errors and a.camera_live == b.camera_live and a.camera_first == b.camera_first
+    assert [s for s, _ in a.released] == [s for s, _ in b.released]
+    for (_, x), (_, y) in zip(a.released, b.released):
+        assert x.dtype == y.dtype and x.tobytes() == y.tobytes()
+
+
+def test_helper_process_gives_the_results_of_this_process_in_order():
+    jobs = _jobs()
+    here = DetectionJobRunner(_config())
+    expected = [here.run(job) for job in jobs]
+    results: list[JobResult] = []
+    lost: list[int] = []
+    worker = DetectionWorker(_config(), results.append, lambda n, why: lost.append(n))
+    try:
+        assert all(worker.submit(job) for job in jobs)
+        assert worker.wait_idle(30.0) and worker.in_flight == 0
+    finally:
+        worker.close()
+    assert not lost and len(results) == len(expected)
+    for a, b in zip(results, expected):
+        _same(a, b)
+    # the miniature drive exercises what it should: detections, verdicts, and every kind of error
+    released = [d for r in expected for _, d in r.released]
+    assert sum(len(d) for d in released) > 10 and any(np.any(d['camera'] >= 0) for d in released)
+    reasons = {reason for r in expected for reason, _ in r.errors}
+    assert reasons == {'out_of_order', 'bad_encoding', 'no_valid_returns'}
+
+
+def test_rebuild_keeps_the_camera_and_releases_what_waits():
+    runner = DetectionJobRunner(_config())
+    runner.run(('camera', _camera()))
+    runner.run(('image', 0.5, 'bgr8', np.full((240, 320, 3), 90, dtype=np.uint8)))
+    rng = np.random.default_rng(3)
+    waiting = runner.run(('scan', 1.0, person_scan(np.array([[2.0, 0.0]]), rng), ANGLE_MIN, INC, 0.05, 30.0))
+    assert waiting.released == [] and waiting.camera_live  # waits for an image
+    rebuilt = runner.run(('rebuild', _config(min_confidence=0.99), True))
+    assert [s for s, _ in rebuilt.released] == [1.0]
+    assert runner.engine.min_confidence == 0.99 and runner.engine.camera is not None
+    runner.run(('rebuild', _config(), False))
+    assert runner.engine.camera is None
+
+
+def test_a_helper_that_dies_reports_its_lost_messages_and_takes_no_more():
+    lost = []
+    done = threading.Event()
+
+    def on_lost(count, why):
+        lost.append((count, why))
+        done.set()
+
+    worker = DetectionWorker(_config(), lambda result: None, on_lost)
+    try:
+        rng = np.random.default_rng(5)
+        scan = person_scan(np.array([[2.0, 0.0]]), rng)
+        assert worker.submit(('scan', 1.0, scan, ANGLE_MIN, INC, 0.05, 30.0))
+        assert worker.wait_idle(30.0)
+        worker.process.kill()
+        assert done.wait(10.0)
+        assert lost[0][0] == 0 and 'exit code' in lost[0][1]
+        assert not worker.alive and not worker.submit(('flush',))
+    finally:
+        worker.close()
+
+
+def test_a_helper_that_cannot_build_its_engine_says_why():
+    lost = []
+    done = threading.Event()
+    worker = DetectionWorker(_config(leg_model_path='/no/such/model.json'), lambda result: None,
+                             lambda count, why: (lost.append(why), done.set()))
+    try:
+        assert done.wait(30.0)
+        assert 'could not start' in lost[0] and '/no/such/model.json' in lost[0]
+    finally:
+        worker.close()
+
+
+def test_unknown_jobs_are_refused():
+    with pytest.raises(ValueError, match='unknown detection job'):
+        DetectionJobRunner(_config()).run(('teleport',))
