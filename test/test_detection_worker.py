@@ -134,3 +134,44 @@ def test_a_helper_that_cannot_build_its_engine_says_why():
 def test_unknown_jobs_are_refused():
     with pytest.raises(ValueError, match='unknown detection job'):
         DetectionJobRunner(_config()).run(('teleport',))
+
+
+def test_where_no_process_can_start_the_node_detects_in_its_own_process(ros, monkeypatch):
+    """A machine that cannot make processes: the helper's jobs are reported lost once, and the
+    node goes on in its own process (counted, logged) with the same detections."""
+    import multiprocessing.process
+    from rclpy.parameter import Parameter
+
+    from pedsem_ros.conversions.cdr import decode_pointcloud2
+    from pedsem_ros.conversions.encoding import decode_detections
+    from test_detection_node import scan_msg
+
+    def refuse(self):
+        raise OSError('no processes here')
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, 'start', refuse)
+    node = DetectorNode(context=ros.context, parameter_overrides=[
+        Parameter('use_point_cloud', value=False), Parameter('use_camera', value=False)])
+    sent = []
+    node.pub_detections.publish = sent.append
+    rng = np.random.default_rng(9)
+    scan = person_scan(np.array([[2.5, 0.0]]), rng)
+    node._on_scan(scan_msg(scan, 1.0))        # may still go to the helper, before it failed to start
+    for _ in range(100):
+        if not node.uses_worker:
+            break
+        threading.Event().wait(0.05)
+    assert not node.uses_worker
+    node._on_scan(scan_msg(scan, 2.0))        # detected here, at once
+    assert len(sent) >= 1
+    plain = DetectorNode(context=ros.context, parameter_overrides=[
+        Parameter('use_point_cloud', value=False), Parameter('use_camera', value=False),
+        Parameter('worker_process', value=False)])
+    expected = []
+    plain.pub_detections.publish = expected.append
+    plain._on_scan(scan_msg(scan, 2.0))
+    assert decode_detections(decode_pointcloud2(sent[-1])).tobytes() == \
+        decode_detections(decode_pointcloud2(expected[0])).tobytes()
+    assert len(decode_detections(decode_pointcloud2(expected[0]))) >= 1
+    assert node.error_counts.get('engine_lost', 0) in (0, 1)
+    node.destroy_node()
+    plain.destroy_node()

@@ -44,16 +44,24 @@ def context() -> multiprocessing.context.BaseContext:
     return ctx
 
 
+_hidden_lock = threading.RLock()
+
+
 @contextlib.contextmanager
 def main_module_hidden() -> Iterator[None]:
-    """While helpers start, ``__main__`` is an empty module: they do not import the parent's script."""
-    main = sys.modules.get('__main__')
-    sys.modules['__main__'] = types.ModuleType('__main__')
-    try:
-        yield
-    finally:
-        if main is not None:
-            sys.modules['__main__'] = main
+    """While helpers start, ``__main__`` is an empty module: they do not import the parent's script.
+
+    One thread at a time (a lock): two threads that hid and restored it at once could leave the
+    empty module in place.
+    """
+    with _hidden_lock:
+        main = sys.modules.get('__main__')
+        sys.modules['__main__'] = types.ModuleType('__main__')
+        try:
+            yield
+        finally:
+            if main is not None:
+                sys.modules['__main__'] = main
 
 
 def start_helper() -> None:

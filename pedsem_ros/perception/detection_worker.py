@@ -260,19 +260,19 @@ class DetectionWorker:
         self._on_result = on_result
         self._on_lost = on_lost
         ctx = processes.context()
-        self._conn, child = ctx.Pipe(duplex=True)
-        with processes.main_module_hidden():
-            self.process = ctx.Process(target=_serve, args=(child, dict(config)), name='pedsem_detection_engine',
-                                       daemon=True)
-            self.process.start()
-        child.close()
+        self._conn, self._child_conn = ctx.Pipe(duplex=True)
+        self.process = ctx.Process(target=_serve, args=(self._child_conn, dict(config)),
+                                   name='pedsem_detection_engine', daemon=True)
+        self._start_error: str | None = None
         self._state = threading.Condition()
         self._submitted = 0
         self._finished = 0
         self._alive = True
         self._closing = False
-        # A job is pickled and written by a sender thread: a large cloud fills the pipe, and the
-        # write then waits until the helper reads it, which the caller must not.
+        # The sender thread starts the helper (the forkserver may take a second to start; jobs
+        # submitted meanwhile wait in the outbox), then pickles and writes the jobs: a large
+        # cloud fills the pipe, and the write then waits until the helper reads it, which the
+        # caller must not.
         self._outbox: queue.SimpleQueue = queue.SimpleQueue()
         self._sender = threading.Thread(target=self._send, name='detection_engine_jobs', daemon=True)
         self._reader = threading.Thread(target=self._read, name='detection_engine_results', daemon=True)
@@ -299,7 +299,21 @@ class DetectionWorker:
         self._outbox.put(job)
         return True
 
+    def _start(self) -> bool:
+        """Start the helper (on the sender thread); if it cannot start, the reader reports why."""
+        try:
+            with processes.main_module_hidden():
+                self.process.start()
+        except Exception as err:  # noqa: BLE001 - no process can start here: every job is lost
+            self._start_error = f'the detection engine process could not start: {type(err).__name__}: {err}'
+            return False
+        finally:
+            self._child_conn.close()  # the helper holds its end now; without a helper the reader sees EOF
+        return True
+
     def _send(self) -> None:
+        if not self._start():
+            return
         while True:
             job = self._outbox.get()
             try:
@@ -337,10 +351,15 @@ class DetectionWorker:
             lost = self._submitted - self._finished
             self._finished = self._submitted
             self._state.notify_all()
-        if not self._closing:
+        if self._closing:
+            return
+        if self._start_error is not None:
+            why = self._start_error
+        else:
             self.process.join(1.0)
-            code = self.process.exitcode
-            self._on_lost(lost, why if code is None else f'{why} (exit code {code})')
+            if self.process.exitcode is not None:
+                why = f'{why} (exit code {self.process.exitcode})'
+        self._on_lost(lost, why)
 
     def close(self, timeout: float = 5.0) -> None:
         """End the helper (after the jobs already submitted) and the two threads."""
@@ -348,9 +367,10 @@ class DetectionWorker:
             self._closing = True
         self._outbox.put(None)
         self._sender.join(timeout)
-        self.process.join(timeout)
-        if self.process.is_alive():
-            self.process.terminate()
+        if self.process.pid is not None:  # started
             self.process.join(timeout)
+            if self.process.is_alive():
+                self.process.terminate()
+                self.process.join(timeout)
         self._reader.join(timeout)
         self._conn.close()
