@@ -64,6 +64,7 @@ def main() -> int:
     parser.add_argument('--skip-sensors', action='store_true')
     parser.add_argument('--skip-tracks', action='store_true')
     parser.add_argument('--work', type=Path, default=None, help='keep the outputs here (default: a temp dir)')
+    parser.add_argument('--pairs', type=int, default=2, help='full-chain runs with and without the helper, alternately')
     args = parser.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix='pedsem_bench_replay_'))
     work.mkdir(parents=True, exist_ok=True)
@@ -71,8 +72,10 @@ def main() -> int:
     results = []
     if not args.skip_sensors:
         bag = ROOT / 'bags' / 'demo_campus' / 'bag'
-        results.append(('sensors: LIDAR + camera + laser', replay(bag, work / 'sensors_full')))
-        results.append(('sensors: full, serial (no helper)', replay_serially(bag, work / 'sensors_serial', work)))
+        for k in range(args.pairs):   # alternately: this machine's speed drifts within minutes
+            results.append((f'sensors: LIDAR + camera + laser #{k + 1}', replay(bag, work / f'sensors_full_{k}')))
+            results.append((f'sensors: full, serial (no helper) #{k + 1}',
+                            replay_serially(bag, work / f'sensors_serial_{k}', work)))
         results.append(('sensors: laser only', replay(bag, work / 'sensors_laser', remap=LASER_ONLY)))
         results.append(('sensors: LIDAR + camera, no laser', replay(bag, work / 'sensors_lidar_camera',
                                                                     remap=NO_LASER_SCANNER)))
@@ -85,17 +88,17 @@ def main() -> int:
         print(line(name, report))
     print()
     named = dict(results)
-    if 'sensors: LIDAR + camera + laser' in named:
-        new, old = named['sensors: LIDAR + camera + laser'], named['sensors: full, serial (no helper)']
+    for k in range(args.pairs if not args.skip_sensors else 0):
+        new = named[f'sensors: LIDAR + camera + laser #{k + 1}']['timings']
+        old = named[f'sensors: full, serial (no helper) #{k + 1}']['timings']
         for key in ('play_s', 'total_s'):
-            print(f'serial / helper, {key}: {old["timings"][key]:.1f} / {new["timings"][key]:.1f} s = '
-                  f'{old["timings"][key] / new["timings"][key]:.2f}x')
+            print(f'pair {k + 1}: serial / helper, {key}: {old[key]:.1f} / {new[key]:.1f} s = {old[key] / new[key]:.2f}x')
     for name, report in results:
-        if name == 'sensors: LIDAR + camera + laser':
+        if name.startswith('sensors: LIDAR + camera + laser'):
             sim, t = report['simulated_seconds'], report['timings']
             rate, play_rate = sim / t['total_s'], sim / t['play_s']
-            print(f'target: full sensor chain >= 10x real time: end to end (start-up, play, learning, mapping) '
-                  f'{rate:.1f}x -> {"met" if rate >= 10 else "NOT met"}; '
+            print(f'target ({name[-2:]}): full sensor chain >= 10x real time: end to end (start-up, play, '
+                  f'learning, mapping) {rate:.1f}x -> {"met" if rate >= 10 else "NOT met"}; '
                   f'the chain playing the bag {play_rate:.1f}x -> {"met" if play_rate >= 10 else "NOT met"}')
         if name.startswith('tracks'):
             total = report['timings']['total_s']

@@ -175,3 +175,24 @@ def test_where_no_process_can_start_the_node_detects_in_its_own_process(ros, mon
     assert node.error_counts.get('engine_lost', 0) in (0, 1)
     node.destroy_node()
     plain.destroy_node()
+
+
+def test_a_full_backlog_drops_sensor_messages_not_the_camera(ros, monkeypatch):
+    """Live, a helper slower than the sensors must not queue without bound: past the backlog a
+    scan is dropped and counted (engine_busy); a CameraInfo still goes through."""
+    import pedsem_ros.nodes.detector as detector_module
+    from rclpy.parameter import Parameter
+
+    from test_detection_node import info_msg, scan_msg
+
+    node = DetectorNode(context=ros.context, parameter_overrides=[Parameter('use_point_cloud', value=False)])
+    try:
+        assert node.uses_worker
+        monkeypatch.setattr(detector_module, 'ENGINE_BACKLOG', 0)
+        rng = np.random.default_rng(4)
+        node._on_scan(scan_msg(person_scan(np.array([[2.5, 0.0]]), rng), 1.0))
+        node._on_camera_info(info_msg(1.0))
+        assert node.error_counts == {'engine_busy': 1}
+        assert node._worker.wait_idle(30.0)
+    finally:
+        node.destroy_node()

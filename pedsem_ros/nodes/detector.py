@@ -39,6 +39,11 @@ from pedsem_ros.perception.leg_classifier import ModelFormatError, TreeEnsembleC
 
 __all__ = ['DetectorNode', 'scan_arrays', 'cloud_arrays', 'image_pixels', 'camera_model', 'model_path', 'main']
 
+#: Sensor messages the helper process may have waiting at most; more are dropped (``engine_busy``).
+#: About a second of the golf cart's sensor messages.
+ENGINE_BACKLOG = 32
+_SENSOR_JOBS = ('scan', 'points', 'image')
+
 LEG_MODEL = 'leg_detector.json'
 BODY_MODEL = 'body_detector.json'
 IMAGE_ENCODINGS = ('bgr8', 'rgb8', 'mono8', '8UC1', '8UC3', 'rgba8', 'bgra8')
@@ -268,6 +273,12 @@ class DetectorNode(PedsemNode):
         """Run a job in the helper process (its result comes back later) or here, at once."""
         worker = self._worker
         if worker is not None:
+            if job[0] in _SENSOR_JOBS and worker.in_flight >= ENGINE_BACKLOG:
+                # Live, a helper slower than the sensors would queue without bound: drop, as a
+                # sensor-data subscription does (replay never gets here: it waits for the helper).
+                self.count_error('engine_busy', f'{job[0]} at {job[1]:.3f} s dropped: the detection engine '
+                                                f'has {ENGINE_BACKLOG} messages waiting')
+                return
             if job[0] == 'rebuild':  # the runner here keeps mirroring the configuration
                 self._runner.run(job)
             self.background_started()

@@ -29,12 +29,13 @@ class BagPlayerNode(PedsemNode):
         super().__init__(self.NODE_NAME, **kwargs)
         self._clock = self.create_publisher(Clock, '/clock', _CLOCK_QOS)
         self._topic_publishers: dict[str, Any] = {}
+        self._resolved: dict[str, str] = {}
         self._latched = frozenset(self.resolve_topic_name(t) for t in latched_topics)
         self._tracks = frozenset(self.resolve_topic_name(t) for t in track_topics)
         self.clock_ns: int | None = None
 
     def publisher_for(self, topic: str, msg_class: type) -> Any:
-        topic = self.resolve_topic_name(topic)  # 'pedestrians/completed_tracks' -> '/pedestrians/...'
+        topic = self.resolved(topic)  # 'pedestrians/completed_tracks' -> '/pedestrians/...'
         publisher = self._topic_publishers.get(topic)
         if publisher is None:
             qos = MAP_QOS if topic in self._latched else TRACKS_QOS if topic in self._tracks else _PLAY_QOS
@@ -42,10 +43,17 @@ class BagPlayerNode(PedsemNode):
             self._topic_publishers[topic] = publisher
         return publisher
 
+    def resolved(self, topic: str) -> str:
+        """The fully qualified name of ``topic`` (resolved once per name)."""
+        name = self._resolved.get(topic)
+        if name is None:
+            name = self._resolved[topic] = self.resolve_topic_name(topic)
+        return name
+
     def publish(self, topic: str, msg: Any) -> None:
         """Publish a message object, or its CDR bytes on a topic made by :meth:`publisher_for`."""
         if isinstance(msg, bytes):
-            self._topic_publishers[self.resolve_topic_name(topic)].publish(msg)
+            self._topic_publishers[self.resolved(topic)].publish(msg)
         else:
             self.publisher_for(topic, type(msg)).publish(msg)
 

@@ -364,7 +364,7 @@ class ReplaySession:
                         msg = message.msg
                         if target == topics.COMPLETED_TRACKS and len(self.plans) > 1:
                             msg = self._renumber_tracks(index, msg)  # ids are unique within one bag
-                        resolved = player.resolve_topic_name(target)
+                        resolved = player.resolved(target)
                         if not batch.fits(resolved):
                             self._wait_after_publish(executor, quiescence, batch.take())
                         player.publish(target, msg)
