@@ -82,21 +82,22 @@ def build_engine(config: Mapping[str, Any]) -> DetectionEngine:
     ``leg_model_path`` and ``body_model_path`` must name the model files (resolved by the node).
     """
     p = types.SimpleNamespace(**config)
+
+    def segmentation(sensor: str) -> SegmentationParams:  # 'laser_...' or 'lidar_...' parameters
+        return SegmentationParams(**{key: config[f'{sensor}_{key}'] for key in
+                                     ('jump_distance', 'jump_distance_per_m', 'max_beam_gap', 'min_points')})
+
     laser = lidar = None
     if p.use_laser_scan:
-        seg = SegmentationParams(jump_distance=p.laser_jump_distance, jump_distance_per_m=p.laser_jump_distance_per_m,
-                                 max_beam_gap=p.laser_max_beam_gap, min_points=p.laser_min_points)
         laser = LaserPersonDetector(
             TreeEnsembleClassifier.load(p.leg_model_path),
-            LaserDetectorParams(segmentation=seg, max_cluster_width=p.max_cluster_width,
+            LaserDetectorParams(segmentation=segmentation('laser'), max_cluster_width=p.max_cluster_width,
                                 min_leg_probability=p.min_leg_probability, max_leg_separation=p.max_leg_separation,
                                 single_leg_weight=p.single_leg_weight, nms_radius=p.nms_radius))
     if p.use_point_cloud:
-        seg = SegmentationParams(jump_distance=p.lidar_jump_distance, jump_distance_per_m=p.lidar_jump_distance_per_m,
-                                 max_beam_gap=p.lidar_max_beam_gap, min_points=p.lidar_min_points)
         lidar = LidarPersonDetector(
             TreeEnsembleClassifier.load(p.body_model_path),
-            LidarDetectorParams(segmentation=seg, angle_increment=p.lidar_angle_increment,
+            LidarDetectorParams(segmentation=segmentation('lidar'), angle_increment=p.lidar_angle_increment,
                                 layer_merge_distance=p.lidar_layer_merge_distance,
                                 max_object_width=p.lidar_max_object_width, nms_radius=p.nms_radius))
     verifier = None
