@@ -16,6 +16,7 @@ Without ``use_camera``, or until a ``CameraInfo`` arrives, or while images stop 
 from __future__ import annotations
 
 import math
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -208,6 +209,7 @@ class DetectorNode(PedsemNode):
         # only mirrors the configuration (``engine``) and takes over if the helper ends.
         self._runner = DetectionJobRunner(self._engine_config())
         self._worker: DetectionWorker | None = None
+        self._worker_lock = threading.Lock()
         self._camera_model: CameraModel | None = None
         self._camera_key: tuple | None = None   # the CameraInfo and pose the model was made from
         self._camera_live = False
@@ -264,9 +266,13 @@ class DetectorNode(PedsemNode):
 
     def _start_worker(self) -> None:
         try:
-            self._worker = DetectionWorker(self._engine_config(), self._on_worker_result, self._on_worker_lost)
-        except (OSError, RuntimeError) as err:  # no process can start here: detect in this process
+            worker = DetectionWorker(self._engine_config(), self._on_worker_result, self._on_worker_lost)
+        except (OSError, RuntimeError) as err:  # no pipe or thread here: detect in this process
             self.get_logger().warning(f'detection engine stays in this process (no helper process: {err})')
+            return
+        with self._worker_lock:  # a helper that failed to start may already have been reported lost
+            if worker.alive:
+                self._worker = worker
 
     # ------------------------------------------------------------------ jobs
     def _run(self, job: tuple) -> None:
@@ -296,7 +302,8 @@ class DetectorNode(PedsemNode):
 
     def _on_worker_lost(self, lost: int, why: str) -> None:
         """The helper process ended: detect in this process from now on (on the reader thread)."""
-        self._worker = None
+        with self._worker_lock:
+            self._worker = None
         self._runner = DetectionJobRunner(self._engine_config())
         self._runner.engine.camera = self._camera_model
         for _ in range(lost):
