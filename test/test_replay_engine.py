@@ -86,7 +86,6 @@ def test_ledger_counts_messages_already_in_flight_when_created(ros):
 
 def test_wait_may_leave_background_work_unfinished_up_to_a_bound(ros):
     import threading
-    from pedsem_ros.replay.engine import OrderedBatch  # noqa: F401 - the module's other export
     source, nodes = _graph(ros)
     ledger = Quiescence(nodes)
     for _ in range(3):

@@ -26,7 +26,7 @@ Jobs (``kind`` first):
 * ``('flush',)``: release every detection array still waiting for an image;
 * ``('rebuild', config, keep_camera)``: flush, then a new engine from ``config``.
 
-No ROS imports.
+No rclpy imports (the message conversions it uses import message packages only).
 """
 from __future__ import annotations
 
