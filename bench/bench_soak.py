@@ -8,8 +8,9 @@ A sampler thread reads the resident set size (``/proc/self/status``) once a seco
 ``pedsem replay`` runs in this process (without an output bag). The peak RSS of the play phase is
 printed at 1, 10, 30 and 60 simulated minutes, with the growth from minute 10 to the end, and the
 peak of the final learning and mapping separately. Completed tracks accumulate in the learner
-by design (one record per track); everything else must stay flat. The learner's GP worker
-processes (docs/activity.md) are sampled too, as the summed RSS of this process's descendants.
+by design (one record per track); everything else must stay flat. The helper processes (the
+detector's engine and the learner's GP workers, docs/architecture.md) are sampled too, as the
+summed RSS of this process's descendants.
 """
 from __future__ import annotations
 
@@ -105,11 +106,13 @@ def main() -> int:
           f"({report['simulated_seconds'] / report['timings']['total_s']:.2f}x real time); "
           f"{report['counts']['tracks_total']} completed tracks")
     play = [(sim, rss) for _, sim, rss, phase, _ in samples if phase == 'play']
-    print('while playing: simulated minute   peak RSS so far (MiB)')
+    play_helpers = [(sim, rss) for _, sim, _, phase, rss in samples if phase == 'play']
+    print('while playing: simulated minute   peak RSS so far (MiB)   helper processes (MiB)')
     data_minutes = report['simulated_seconds'] / 60.0   # --dataset may hold more or less than --minutes
-    for mark in [m for m in (1, 10, 30, 60) if m <= data_minutes + 1e-6]:
+    for mark in [m for m in (1, 2, 5, 10, 30, 60) if m <= data_minutes + 1e-6]:
         during = [rss for sim, rss in play if sim <= 60.0 * mark]
-        print(f'{mark:>30d}   {max(during):8.1f}')
+        helpers_during = [rss for sim, rss in play_helpers if sim <= 60.0 * mark]
+        print(f'{mark:>30d}   {max(during):8.1f}   {max(helpers_during):8.1f}')
     play_peak = max(rss for _, rss in play)
     print(f'{"end of play":>30s}   {play_peak:8.1f}')
     learning = [rss for _, _, rss, phase, _ in samples if phase == 'learn_and_map']
@@ -119,7 +122,8 @@ def main() -> int:
     for name in ('play', 'learn_and_map'):
         during = [rss for phase, rss in helpers if phase == name]
         if during:
-            print(f'GP worker processes (forkserver + workers), peak summed RSS during {name}: {max(during):.1f} MiB')
+            print(f'helper processes (forkserver, detection engine, GP workers), peak summed RSS during {name}: '
+                  f'{max(during):.1f} MiB')
     if data_minutes >= 10:
         at10 = max(rss for sim, rss in play if sim <= 600.0)
         print(f'growth of the peak from minute 10 to the end of play: {play_peak - at10:+.1f} MiB '
