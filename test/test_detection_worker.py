@@ -196,3 +196,38 @@ def test_a_full_backlog_drops_sensor_messages_not_the_camera(ros, monkeypatch):
         assert node._worker.wait_idle(30.0)
     finally:
         node.destroy_node()
+
+
+def test_the_helper_ends_when_its_parent_is_killed(tmp_path):
+    """SIGKILL leaves the node no chance to end its helper: the helper must end by itself."""
+    import subprocess
+    import sys
+    import textwrap
+    import time
+    from pathlib import Path
+
+    from test_activity_workers import process_alive
+
+    script = tmp_path / 'parent.py'
+    script.write_text(textwrap.dedent(f"""
+        import sys, time
+        sys.path[:0] = {[str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]!r}
+        from test_detection_worker import _config
+        from pedsem_ros.perception.detection_worker import DetectionWorker
+        worker = DetectionWorker(_config(), lambda result: None, lambda count, why: None)
+        worker.submit(('flush',))
+        assert worker.wait_idle(60.0)
+        print(worker.process.pid, flush=True)
+        time.sleep(120)
+    """))
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        pid = int(parent.stdout.readline())
+        assert process_alive(pid)
+    finally:
+        parent.kill()
+        parent.wait(timeout=30)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and process_alive(pid):
+        time.sleep(0.1)
+    assert not process_alive(pid), 'orphaned detection helper'
