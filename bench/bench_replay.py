@@ -7,9 +7,9 @@ Targets (issue 7): the full sensor chain at least 10x real time; the 10-hour col
 ``pedsem replay`` session in this process, as ``make demo`` runs it. For comparison the sensor
 bag is also replayed with the laser scanner alone (the LIDAR cloud and the camera remapped away),
 in the same run, and with the 4-layer LIDAR and the camera but no laser scanner (the paper's
-vehicle). Side by side, the full chain is also replayed strictly serially: the detector's
-engine in the node's own process (``worker_process: false``) and a wait after every message
-(``PLAY_BATCH = 1``), as before the helper process; the ratio of the two is printed. Every
+vehicle). Side by side, the full chain is also replayed strictly serially (``serial=True``,
+``pedsem replay --serial``: the detector's engine in the node's own process and a wait after
+every message, as before the helper process); the ratio of the two is printed. Every
 figure comes from the sessions' own timers (report.json).
 """
 from __future__ import annotations
@@ -26,7 +26,6 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
-import pedsem_ros.replay.session as session  # noqa: E402
 from pedsem_ros.demo import ensure_track_collection  # noqa: E402
 from pedsem_ros.replay.session import ReplayOptions, ReplaySession  # noqa: E402
 
@@ -38,17 +37,6 @@ NO_LASER_SCANNER = {'scan': 'unused/scan'}   # the paper's vehicle: 4-layer LIDA
 def replay(bag: Path, out: Path, **kwargs) -> dict:
     options = ReplayOptions(bags=[bag], out=out, progress=False, **kwargs)
     return ReplaySession(options, log=lambda text: None).run()
-
-
-def replay_serially(bag: Path, out: Path, work: Path) -> dict:
-    """The drive with the detector in process and a wait after every message."""
-    params = work / 'detector_in_process.yaml'
-    params.write_text('detector_node:\n  ros__parameters:\n    worker_process: false\n')
-    batch, session.PLAY_BATCH = session.PLAY_BATCH, 1
-    try:
-        return replay(bag, out, params_file=params)
-    finally:
-        session.PLAY_BATCH = batch
 
 
 def line(name: str, report: dict) -> str:
@@ -75,7 +63,7 @@ def main() -> int:
         for k in range(args.pairs):   # alternately: this machine's speed drifts within minutes
             results.append((f'sensors: LIDAR + camera + laser #{k + 1}', replay(bag, work / f'sensors_full_{k}')))
             results.append((f'sensors: full, serial (no helper) #{k + 1}',
-                            replay_serially(bag, work / f'sensors_serial_{k}', work)))
+                            replay(bag, work / f'sensors_serial_{k}', serial=True)))
         results.append(('sensors: laser only', replay(bag, work / 'sensors_laser', remap=LASER_ONLY)))
         results.append(('sensors: LIDAR + camera, no laser', replay(bag, work / 'sensors_lidar_camera',
                                                                     remap=NO_LASER_SCANNER)))
@@ -92,7 +80,8 @@ def main() -> int:
         new = named[f'sensors: LIDAR + camera + laser #{k + 1}']['timings']
         old = named[f'sensors: full, serial (no helper) #{k + 1}']['timings']
         for key in ('play_s', 'total_s'):
-            print(f'pair {k + 1}: serial / helper, {key}: {old[key]:.1f} / {new[key]:.1f} s = {old[key] / new[key]:.2f}x')
+            print(f'pair {k + 1}: serial / helper, {key}: {old[key]:.1f} / {new[key]:.1f} s = '
+                  f'{old[key] / new[key]:.2f}x')
     for name, report in results:
         if name.startswith('sensors: LIDAR + camera + laser'):
             sim, t = report['simulated_seconds'], report['timings']

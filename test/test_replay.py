@@ -203,16 +203,9 @@ def test_sensor_bag_replay_runs_the_whole_chain(tmp_path):
 
     # The detector's engine ran in a helper process, ahead of the rest of the graph; in this
     # process, with the player waiting after every message, the maps are the same, bit for bit.
-    params = tmp_path / 'in_process.yaml'
-    params.write_text('detector_node:\n  ros__parameters:\n    worker_process: false\n')
     serial = tmp_path / 'serial'
-    import pedsem_ros.replay.session as session
-    batch, session.PLAY_BATCH = session.PLAY_BATCH, 1
-    try:
-        assert pedsem(['replay', str(DEMO / 'bag'), '--out', str(serial), '--quiet', '--no-record',
-                       '--params', str(params), '--domain-id', '66']) == 0
-    finally:
-        session.PLAY_BATCH = batch
+    assert pedsem(['replay', str(DEMO / 'bag'), '--out', str(serial), '--quiet', '--no-record', '--serial',
+                   '--domain-id', '66']) == 0
     assert _report(serial)['counts'] == report['counts']
     for name in [*LAYERS, *(f'{layer}_probability' for layer in LAYERS)]:
         assert (serial / f'{name}.pgm').read_bytes() == (out / f'{name}.pgm').read_bytes(), name

@@ -131,12 +131,12 @@ def discard_process_pool() -> None:
     if pool is None:
         return
     # ProcessPoolExecutor has no public way to end its workers before Python 3.14.
-    processes = list((getattr(pool, '_processes', None) or {}).values())
+    running = list((getattr(pool, '_processes', None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
+    for process in running:
         with contextlib.suppress(Exception):
             process.terminate()
-    for process in processes:
+    for process in running:
         with contextlib.suppress(Exception):
             process.join(timeout=5.0)
 

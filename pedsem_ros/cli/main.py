@@ -47,6 +47,9 @@ def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help="rclpy executor: 'events' (EventsExecutor, fastest) or 'single'")
     p.add_argument('--domain-id', type=int, help='DDS domain for the private graph (default: one of 201-232, from the pid)')
+    p.add_argument('--serial', action='store_true',
+                   help='strictly serial: the detector in its own process, a wait after every message '
+                        '(slower; same outputs)')
     p.set_defaults(func=_run_replay)
 
 
@@ -59,7 +62,7 @@ def _run_replay(args: argparse.Namespace) -> int:
                                 road_links=args.road_links, ground_truth=args.ground_truth,
                                 record=not args.no_record, progress=args.progress, executor=args.executor,
                                 domain_id=args.domain_id, markers=args.markers,
-                                clock_period=args.clock_period)
+                                clock_period=args.clock_period, serial=args.serial)
         report = ReplaySession(options).run()
     except (ReplayInputError, ReplayStall) as err:
         print(f'pedsem replay: error: {err}', file=sys.stderr)

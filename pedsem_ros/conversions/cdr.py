@@ -8,10 +8,10 @@ as a ``PointCloud2``, so these conversions are a large share of a replay.
 
 :func:`decode_pointcloud2`, :func:`decode_odometry`, :func:`decode_pose_with_covariance_stamped`,
 and the detector's inputs :func:`decode_laserscan`, :func:`decode_compressed_image` and
-:func:`decode_camera_info` read the serialized bytes (plain CDR, either byte order) into light, read-only *views*: named
-tuples with the field names of the ROS message (``msg.header.stamp.sec``,
-``msg.pose.pose.position.x``, ``msg.fields[i].datatype`` ...), so code written for the message
-objects reads them unchanged. Covariances, a scan's ranges and a camera's matrices are numpy
+:func:`decode_camera_info` read the serialized bytes (plain CDR, either byte order) into light,
+read-only *views*: named tuples with the field names of the ROS message
+(``msg.header.stamp.sec``, ``msg.pose.pose.position.x``, ``msg.fields[i].datatype`` ...), so code
+written for the message objects reads them unchanged. Covariances, a scan's ranges and a camera's matrices are numpy
 arrays (read-only, a scan's sharing the received bytes); a cloud's or an image's ``data`` is a
 ``memoryview`` of the received bytes. :func:`encode_pointcloud2` writes a structured array
 straight to the bytes a ``PointCloud2`` publisher sends.
@@ -169,13 +169,12 @@ _CDR_BE, _CDR_LE = b'\x00\x00', b'\x00\x01'
 # Byte order -> compiled formats.
 _U32 = {'<': struct.Struct('<I'), '>': struct.Struct('>I')}
 _STAMP = {'<': struct.Struct('<iI'), '>': struct.Struct('>iI')}
-_CLOUD_SIZE = {'<': struct.Struct('<II'), '>': struct.Struct('>II')}     # height, width
+_HEIGHT_WIDTH = {'<': struct.Struct('<II'), '>': struct.Struct('>II')}   # a cloud's or an image's size
 _FIELD_TAIL = {'<': struct.Struct('<IB3xI'), '>': struct.Struct('>IB3xI')}  # offset, datatype, count
 _STEPS = {'<': struct.Struct('<III'), '>': struct.Struct('>III')}        # point_step, row_step, n data
 _POSE_TWIST = {'<': struct.Struct('<7d36d6d36d'), '>': struct.Struct('>7d36d6d36d')}  # Odometry
 _POSE_COVARIANCE = {'<': struct.Struct('<7d36d'), '>': struct.Struct('>7d36d')}
 _SCAN_GEOMETRY = {'<': struct.Struct('<7f'), '>': struct.Struct('>7f')}    # angle_min .. range_max
-_IMAGE_SIZE = {'<': struct.Struct('<II'), '>': struct.Struct('>II')}       # height, width
 _CAMERA_MATRICES = {'<': struct.Struct('<30d'), '>': struct.Struct('>30d')}  # k, r, p
 _CAMERA_TAIL = {'<': struct.Struct('<6I?'), '>': struct.Struct('>6I?')}    # binning x y, roi
 
@@ -283,7 +282,7 @@ def decode_pointcloud2(data: bytes | memoryview) -> PointCloud2:
     """Serialized ``sensor_msgs/PointCloud2`` -> :class:`PointCloud2` view (``data`` shares the bytes)."""
     r = _Reader(data)
     header = r.header()
-    height, width = r.unpack(_CLOUD_SIZE, 4)
+    height, width = r.unpack(_HEIGHT_WIDTH, 4)
     fields = _point_fields(r)
     (big,) = r.octets(1)
     point_step, row_step, n_data = r.unpack(_STEPS, 4)
@@ -333,7 +332,7 @@ def decode_camera_info(data: bytes | memoryview) -> CameraInfo:
     """Serialized ``sensor_msgs/CameraInfo`` -> :class:`CameraInfo` view."""
     r = _Reader(data)
     header = r.header()
-    height, width = r.unpack(_IMAGE_SIZE, 4)
+    height, width = r.unpack(_HEIGHT_WIDTH, 4)
     model = r.string()
     d = r.array('d', 8)
     m = np.array(r.unpack(_CAMERA_MATRICES, 8))

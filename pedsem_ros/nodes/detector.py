@@ -28,13 +28,12 @@ from pedsem_ros import topics
 from pedsem_ros.conversions import cdr, markers
 from pedsem_ros.conversions.encoding import encode_detections
 from pedsem_ros.conversions.image import ImageError, image_to_array
-from pedsem_ros.conversions.pointcloud import PointCloudError, pointcloud2_to_array
 from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node, share_directory
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
 from pedsem_ros.perception.camera_verification import CameraError, CameraModel
 from pedsem_ros.perception.detection_worker import (DetectionJobRunner, DetectionWorker, JobResult, MessageError,
-                                                    cloud_xyz_ring, detection_pixels)
+                                                    cloud_points, cloud_xyz_ring, detection_pixels)
 from pedsem_ros.perception.detector import DetectionEngine
 from pedsem_ros.perception.leg_classifier import ModelFormatError, TreeEnsembleClassifier
 
@@ -56,17 +55,9 @@ def scan_arrays(msg: LaserScan) -> tuple[np.ndarray, float, float, float, float]
             float(msg.range_min), float(msg.range_max))
 
 
-def _cloud(msg: PointCloud2) -> np.ndarray:
-    """The structured point array of a cloud message."""
-    try:
-        return pointcloud2_to_array(msg, native=True)
-    except PointCloudError as err:
-        raise MessageError('bad_encoding', f'point cloud: {err}') from err
-
-
 def cloud_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
     """``(points (M, 3) m, ring (M,))`` of a multi-layer cloud with fields x y z ring."""
-    return cloud_xyz_ring(_cloud(msg))
+    return cloud_xyz_ring(msg)
 
 
 def _image_job_pixels(msg: Image | CompressedImage | cdr.CompressedImage) -> tuple[str | None, Any]:
@@ -304,8 +295,7 @@ class DetectorNode(PedsemNode):
         """The helper process ended: detect in this process from now on (on the reader thread)."""
         with self._worker_lock:
             self._worker = None
-        self._runner = DetectionJobRunner(self._engine_config())
-        self._runner.engine.camera = self._camera_model
+        self._runner.engine.camera = self._camera_model  # the runner here has the configuration already
         for _ in range(lost):
             self.count_error('engine_lost', f'{why}: a message it was detecting in is lost')
             self.background_finished()
@@ -346,11 +336,12 @@ class DetectorNode(PedsemNode):
     def _on_points(self, msg: PointCloud2) -> None:
         if not self._check_frame(msg.header.frame_id, self.params.lidar_frame, 'PointCloud2'):
             return
-        if isinstance(msg, cdr.PointCloud2):  # the runner decodes the points (bytes: a job is pickled)
-            cloud = msg._replace(data=bytes(msg.data))
-        else:
+        if isinstance(msg, cdr.PointCloud2):  # the runner decodes the points
+            # A job for the helper is pickled: its data must be bytes, not a view of the received ones.
+            cloud = msg._replace(data=bytes(msg.data)) if self._worker is not None else msg
+        else:  # an rclpy message (another CDR encapsulation): decoded here
             try:
-                cloud = _cloud(msg)
+                cloud = cloud_points(msg)
             except MessageError as err:
                 self.count_error(err.reason, str(err))
                 return

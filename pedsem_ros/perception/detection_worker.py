@@ -48,7 +48,7 @@ from pedsem_ros.perception.detector import (DetectionEngine, LaserDetectorParams
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier
 from pedsem_ros.perception.segmentation import ScanError, SegmentationParams, valid_return_mask
 
-__all__ = ['MessageError', 'JobResult', 'build_engine', 'cloud_xyz_ring', 'detection_pixels',
+__all__ = ['MessageError', 'JobResult', 'build_engine', 'cloud_points', 'cloud_xyz_ring', 'detection_pixels',
            'DetectionJobRunner', 'DetectionWorker']
 
 
@@ -114,9 +114,19 @@ def build_engine(config: Mapping[str, Any]) -> DetectionEngine:
                            min_confidence=p.min_confidence)
 
 
-def cloud_xyz_ring(cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(points (M, 3) m, ring (M,))`` of a structured cloud array with fields x y z ring."""
-    cloud = cloud.reshape(-1)
+def cloud_points(cloud: Any) -> np.ndarray:
+    """The structured point array of a cloud: a ``PointCloud2`` message or view, or the array itself."""
+    if isinstance(cloud, np.ndarray):
+        return cloud
+    try:
+        return pointcloud2_to_array(cloud, native=True)
+    except PointCloudError as err:
+        raise MessageError('bad_encoding', f'point cloud: {err}') from err
+
+
+def cloud_xyz_ring(cloud: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (M, 3) m, ring (M,))`` of a cloud (see :func:`cloud_points`) with fields x y z ring."""
+    cloud = cloud_points(cloud).reshape(-1)
     names = cloud.dtype.names or ()
     missing = [n for n in ('x', 'y', 'z', 'ring') if n not in names]
     if missing:
@@ -198,11 +208,6 @@ class DetectionJobRunner:
 
     def _points(self, stamp: float, cloud: Any) -> JobResult:
         try:
-            if not isinstance(cloud, np.ndarray):
-                try:
-                    cloud = pointcloud2_to_array(cloud, native=True)
-                except PointCloudError as err:
-                    raise MessageError('bad_encoding', f'point cloud: {err}') from err
             xyz, ring = cloud_xyz_ring(cloud)
         except MessageError as err:
             return JobResult(errors=[(err.reason, str(err))])

@@ -96,6 +96,9 @@ class ReplayOptions:
     clock_period: float = 0.025
     markers: bool = False
     stall_timeout: float = 120.0
+    #: Strictly serial: the detector's engine in its node's process, and a wait after every
+    #: message. Slower; the outputs are the same (a check of that, and a baseline for benches).
+    serial: bool = False
 
 
 class _Progress:
@@ -191,6 +194,8 @@ class ReplaySession:
             # Display markers cost about a sixth of a sensor replay; the clouds they are drawn
             # from are recorded anyway (Foxglove shows PointCloud2 fields directly).
             per_role[role] = {'publish_markers': False}
+        if role == 'detector' and self.options.serial:
+            per_role[role] = {**per_role.get(role, {}), 'worker_process': False}
         declared = {p.name for p in cls.PARAMETERS}
         values: dict[str, Any] = {'use_sim_time': True}
         for name, value in per_role.get(role, {}).items():
@@ -338,7 +343,7 @@ class ReplaySession:
             if index > 0 and mode == 'sensors':
                 self._between_drives(executor, quiescence, nodes)
             next_tick = None
-            batch = OrderedBatch(subscribers, PLAY_BATCH)   # published since the last wait
+            batch = OrderedBatch(subscribers, 1 if o.serial else PLAY_BATCH)   # published since the last wait
             # Ground-truth people are kept (as compact arrays) only when the report can score
             # detections and tracks against them: that needs the output bag.
             truth_topics = {t for t, g in plan.ground_truth.items()
