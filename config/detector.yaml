@@ -96,3 +96,5 @@ detector_node:
     publish_markers: true
     # run the detection engine in a helper process, on another core; detections are then published, in order, as the engine finishes them (read-only)
     worker_process: true
+    # sensor messages the helper process may have waiting; more are dropped (engine_busy). 32 is about a second of the golf cart's sensors [1 .. 100000]
+    engine_backlog: 32

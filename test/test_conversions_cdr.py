@@ -228,3 +228,14 @@ def test_big_endian_scan_and_camera_info_decode():
                 np.testing.assert_array_equal(x, y)
             else:
                 assert x == y
+
+
+@pytest.mark.parametrize('t_ns', [0, 1, 999_999_999, 1_000_000_000, 1_797_881_469_538_342_011])
+def test_clock_bytes_are_the_clock_rclpy_reads(t_ns):
+    from rosgraph_msgs.msg import Clock
+    msg = deserialize_message(cdr.encode_clock(t_ns), Clock)
+    assert (msg.clock.sec, msg.clock.nanosec) == divmod(t_ns, 1_000_000_000)
+    assert len(cdr.encode_clock(t_ns)) == len(serialize_message(msg))
+    with pytest.raises(cdr.CdrError):
+        cdr.encode_clock(-1)
+

@@ -119,6 +119,21 @@ def test_a_helper_that_dies_reports_its_lost_messages_and_takes_no_more():
         worker.close()
 
 
+def test_a_job_that_cannot_be_sent_ends_the_helper_and_says_why():
+    """Without a sender no job would reach the helper and the node would wait forever: the
+    helper is ended, and every job in flight is reported lost, with the reason."""
+    lost = []
+    done = threading.Event()
+    worker = DetectionWorker(_config(), lambda result: None, lambda count, why: (lost.append((count, why)), done.set()))
+    try:
+        assert worker.submit(('camera', lambda: None))   # a lambda cannot be pickled
+        assert done.wait(30.0)
+        assert lost[0][0] == 1 and 'could not be sent' in lost[0][1]
+        assert not worker.alive and not worker.submit(('flush',))
+    finally:
+        worker.close()
+
+
 def test_a_helper_that_cannot_build_its_engine_says_why():
     lost = []
     done = threading.Event()
@@ -177,20 +192,20 @@ def test_where_no_process_can_start_the_node_detects_in_its_own_process(ros, mon
     plain.destroy_node()
 
 
-def test_a_full_backlog_drops_sensor_messages_not_the_camera(ros, monkeypatch):
+def test_a_full_backlog_drops_sensor_messages_not_the_camera(ros):
     """Live, a helper slower than the sensors must not queue without bound: past the backlog a
     scan is dropped and counted (engine_busy); a CameraInfo still goes through."""
-    import pedsem_ros.nodes.detector as detector_module
     from rclpy.parameter import Parameter
 
     from test_detection_node import info_msg, scan_msg
 
-    node = DetectorNode(context=ros.context, parameter_overrides=[Parameter('use_point_cloud', value=False)])
+    node = DetectorNode(context=ros.context, parameter_overrides=[Parameter('use_point_cloud', value=False),
+                                                                  Parameter('engine_backlog', value=1)])
     try:
         assert node.uses_worker
-        monkeypatch.setattr(detector_module, 'ENGINE_BACKLOG', 0)
         rng = np.random.default_rng(4)
-        node._on_scan(scan_msg(person_scan(np.array([[2.5, 0.0]]), rng), 1.0))
+        for stamp in (1.0, 1.1):   # the first is taken, the second finds it still waiting
+            node._on_scan(scan_msg(person_scan(np.array([[2.5, 0.0]]), rng), stamp))
         node._on_camera_info(info_msg(1.0))
         assert node.error_counts == {'engine_busy': 1}
         assert node._worker.wait_idle(30.0)

@@ -32,8 +32,8 @@ __all__ = ['CdrError', 'CdrUnsupported', 'Time', 'Header', 'PointField', 'PointC
            'Pose', 'PoseWithCovariance', 'Vector3', 'Twist', 'TwistWithCovariance', 'Odometry',
            'PoseWithCovarianceStamped', 'LaserScan', 'CompressedImage', 'RegionOfInterest', 'CameraInfo',
            'decode_pointcloud2', 'decode_odometry', 'decode_pose_with_covariance_stamped', 'decode_laserscan',
-           'decode_compressed_image', 'decode_camera_info', 'encode_pointcloud2', 'DECODERS', 'type_name',
-           'view_reader']
+           'decode_compressed_image', 'decode_camera_info', 'encode_pointcloud2', 'encode_clock', 'DECODERS',
+           'type_name', 'view_reader']
 
 
 class CdrError(ValueError):
@@ -172,8 +172,8 @@ _STAMP = {'<': struct.Struct('<iI'), '>': struct.Struct('>iI')}
 _HEIGHT_WIDTH = {'<': struct.Struct('<II'), '>': struct.Struct('>II')}   # a cloud's or an image's size
 _FIELD_TAIL = {'<': struct.Struct('<IB3xI'), '>': struct.Struct('>IB3xI')}  # offset, datatype, count
 _STEPS = {'<': struct.Struct('<III'), '>': struct.Struct('>III')}        # point_step, row_step, n data
-_POSE_TWIST = {'<': struct.Struct('<7d36d6d36d'), '>': struct.Struct('>7d36d6d36d')}  # Odometry
-_POSE_COVARIANCE = {'<': struct.Struct('<7d36d'), '>': struct.Struct('>7d36d')}
+_POSE = {'<': struct.Struct('<7d'), '>': struct.Struct('>7d')}     # position, orientation
+_TWIST = {'<': struct.Struct('<6d'), '>': struct.Struct('>6d')}    # linear, angular
 _SCAN_GEOMETRY = {'<': struct.Struct('<7f'), '>': struct.Struct('>7f')}    # angle_min .. range_max
 _CAMERA_MATRICES = {'<': struct.Struct('<30d'), '>': struct.Struct('>30d')}  # k, r, p
 _CAMERA_TAIL = {'<': struct.Struct('<6I?'), '>': struct.Struct('>6I?')}    # binning x y, roi
@@ -240,16 +240,26 @@ class _Reader:
         self.pos = end
         return values
 
+    def fixed(self, kind: str, size: int, n: int) -> np.ndarray:
+        """An array of ``n`` elements (``'d'`` float64 ...) at the cursor, as a read-only view of the bytes."""
+        self.pos += -(self.pos - 4) % size
+        end = self.pos + n * size
+        if end > len(self.buf):
+            raise CdrError(f'truncated at byte {self.pos}: {n} elements of {size} bytes expected')
+        values = np.frombuffer(self.buf, dtype=np.dtype(kind).newbyteorder(self.order), count=n, offset=self.pos)
+        self.pos = end
+        return values
+
     def header(self) -> Header:
         sec, nanosec = self.unpack(_STAMP, 4)
         return Header(Time(sec, nanosec), self.string())
 
 
-def _pose_with_covariance(values: tuple, start: int) -> PoseWithCovariance:
-    v = values
-    pose = Pose(Point(v[start], v[start + 1], v[start + 2]),
-                Quaternion(v[start + 3], v[start + 4], v[start + 5], v[start + 6]))
-    return PoseWithCovariance(pose, np.array(v[start + 7:start + 43]))
+def _pose_with_covariance(r: _Reader) -> PoseWithCovariance:
+    """The ``PoseWithCovariance`` at the cursor (the covariance a view of the bytes)."""
+    v = r.unpack(_POSE, 8)
+    pose = Pose(Point(v[0], v[1], v[2]), Quaternion(v[3], v[4], v[5], v[6]))
+    return PoseWithCovariance(pose, r.fixed('d', 8, 36))
 
 
 def _point_fields(r: _Reader) -> tuple[PointField, ...]:
@@ -296,17 +306,17 @@ def decode_odometry(data: bytes | memoryview) -> Odometry:
     r = _Reader(data)
     header = r.header()
     child = r.string()
-    v = r.unpack(_POSE_TWIST, 8)
-    twist = Twist(Vector3(v[43], v[44], v[45]), Vector3(v[46], v[47], v[48]))
-    return Odometry(header, child, _pose_with_covariance(v, 0), TwistWithCovariance(twist, np.array(v[49:85])))
+    pose = _pose_with_covariance(r)
+    v = r.unpack(_TWIST, 8)
+    twist = Twist(Vector3(v[0], v[1], v[2]), Vector3(v[3], v[4], v[5]))
+    return Odometry(header, child, pose, TwistWithCovariance(twist, r.fixed('d', 8, 36)))
 
 
 def decode_pose_with_covariance_stamped(data: bytes | memoryview) -> PoseWithCovarianceStamped:
     """Serialized ``geometry_msgs/PoseWithCovarianceStamped`` -> :class:`PoseWithCovarianceStamped` view."""
     r = _Reader(data)
     header = r.header()
-    v = r.unpack(_POSE_COVARIANCE, 8)
-    return PoseWithCovarianceStamped(header, _pose_with_covariance(v, 0))
+    return PoseWithCovarianceStamped(header, _pose_with_covariance(r))
 
 
 def decode_laserscan(data: bytes | memoryview) -> LaserScan:
@@ -381,6 +391,17 @@ def _string(text: str, pos: int) -> bytes:
     """A CDR string (length with the NUL, bytes, NUL) written at ``pos``, with its alignment padding."""
     raw = text.encode('utf-8') + b'\x00'
     return b'\x00' * (-pos % 4) + struct.pack('<I', len(raw)) + raw
+
+
+_CLOCK = struct.Struct('<2s2xiI')
+
+
+def encode_clock(t_ns: int) -> bytes:
+    """Little-endian CDR bytes of a ``rosgraph_msgs/Clock`` at ``t_ns`` (integer ns, >= 0)."""
+    t_ns = int(t_ns)
+    if t_ns < 0:
+        raise CdrError(f'ROS time cannot be negative ({t_ns} ns)')
+    return _CLOCK.pack(_CDR_LE, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
 
 
 @functools.lru_cache(maxsize=64)

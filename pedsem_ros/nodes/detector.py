@@ -39,9 +39,6 @@ from pedsem_ros.perception.leg_classifier import ModelFormatError, TreeEnsembleC
 
 __all__ = ['DetectorNode', 'scan_arrays', 'cloud_arrays', 'image_pixels', 'camera_model', 'model_path', 'main']
 
-#: Sensor messages the helper process may have waiting at most; more are dropped (``engine_busy``).
-#: About a second of the golf cart's sensor messages.
-ENGINE_BACKLOG = 32
 _SENSOR_JOBS = ('scan', 'points', 'image')
 
 LEG_MODEL = 'leg_detector.json'
@@ -191,6 +188,8 @@ class DetectorNode(PedsemNode):
         Param('publish_markers', True, 'publish pedestrians/detection_markers for RViz'),
         Param('worker_process', True, 'run the detection engine in a helper process, on another core; '
               'detections are then published, in order, as the engine finishes them', read_only=True),
+        Param('engine_backlog', 32, 'sensor messages the helper process may have waiting; more are dropped '
+              '(engine_busy). 32 is about a second of the golf cart\'s sensors', min=1, max=100000),
     )
 
     def __init__(self, **kwargs: Any) -> None:
@@ -270,11 +269,13 @@ class DetectorNode(PedsemNode):
         """Run a job in the helper process (its result comes back later) or here, at once."""
         worker = self._worker
         if worker is not None:
-            if job[0] in _SENSOR_JOBS and worker.in_flight >= ENGINE_BACKLOG:
+            backlog = self.params.engine_backlog
+            if job[0] in _SENSOR_JOBS and worker.in_flight >= backlog:
                 # Live, a helper slower than the sensors would queue without bound: drop, as a
-                # sensor-data subscription does (replay never gets here: it waits for the helper).
+                # sensor-data subscription does (replay never gets here: it waits for the helper
+                # and sets a backlog larger than it lets the helper fall behind).
                 self.count_error('engine_busy', f'{job[0]} at {job[1]:.3f} s dropped: the detection engine '
-                                                f'has {ENGINE_BACKLOG} messages waiting')
+                                                f'has {backlog} messages waiting')
                 return
             if job[0] == 'rebuild':  # the runner here keeps mirroring the configuration
                 self._runner.run(job)

@@ -240,17 +240,19 @@ def _serve(conn: Any, config: Mapping[str, Any]) -> None:
         return
     while True:
         try:
-            job = conn.recv()
+            jobs = conn.recv()
         except (EOFError, OSError):
             return  # the parent is gone
-        if job is None:
+        if jobs is None:
             return
-        try:
-            result = runner.run(job)
-        except Exception as err:  # noqa: BLE001 - a failing job must not end the engine
-            result = JobResult(errors=[('engine_error',
-                                        f'detection job {job[0]!r} failed: {type(err).__name__}: {err}')])
-        conn.send(result)
+        results = []
+        for job in jobs:
+            try:
+                results.append(runner.run(job))
+            except Exception as err:  # noqa: BLE001 - a failing job must not end the engine
+                results.append(JobResult(errors=[('engine_error',
+                                                  f'detection job {job[0]!r} failed: {type(err).__name__}: {err}')]))
+        conn.send(results)
 
 
 class DetectionWorker:
@@ -261,6 +263,9 @@ class DetectionWorker:
     with the number of jobs that will never have a result; :meth:`submit` then returns False.
     """
 
+    #: Jobs written to the helper at most in one message (all that wait, up to this many).
+    MAX_BATCH = 32
+
     def __init__(self, config: Mapping[str, Any], on_result: Callable[[JobResult], None],
                  on_lost: Callable[[int, str], None]) -> None:
         self._on_result = on_result
@@ -270,6 +275,7 @@ class DetectionWorker:
         self.process = ctx.Process(target=_serve, args=(self._child_conn, dict(config)),
                                    name='pedsem_detection_engine', daemon=True)
         self._start_error: str | None = None
+        self._send_error: str | None = None
         self._state = threading.Condition()
         self._submitted = 0
         self._finished = 0
@@ -321,12 +327,29 @@ class DetectionWorker:
         if not self._start():
             return
         while True:
-            job = self._outbox.get()
+            # Every job waiting goes in one write, and its results come back in one: per job,
+            # the two threads here then take the interpreter lock once, not several times.
+            jobs = [self._outbox.get()]
+            while jobs[-1] is not None and len(jobs) < self.MAX_BATCH:
+                try:
+                    jobs.append(self._outbox.get_nowait())
+                except queue.Empty:
+                    break
+            closing = jobs[-1] is None
             try:
-                self._conn.send(job)
+                if len(jobs) > closing:
+                    self._conn.send(jobs[:len(jobs) - closing])
+                if closing:
+                    self._conn.send(None)
             except (OSError, ValueError):
                 return  # the helper is gone: the reader counts what is lost
-            if job is None:
+            except Exception as err:  # noqa: BLE001 - a job that cannot be sent (pickled)
+                # Without this thread no job reaches the helper: end it, so that the reader
+                # reports every job in flight lost and the node detects in its own process.
+                self._send_error = f'jobs could not be sent to the detection engine: {type(err).__name__}: {err}'
+                self.process.kill()
+                return
+            if closing:
                 return
 
     def wait_idle(self, timeout: float) -> bool:
@@ -338,20 +361,22 @@ class DetectionWorker:
         why = 'the detection engine process ended'
         while True:
             try:
-                result = self._conn.recv()
+                results = self._conn.recv()
             except (EOFError, OSError):
                 break
-            if not isinstance(result, JobResult):
-                why = str(result)
+            if not isinstance(results, list):
+                why = str(results)
                 break
-            try:
-                self._on_result(result)
-            except Exception:  # noqa: BLE001 - the reader must go on; the callback's error is shown
-                traceback.print_exc()
-            finally:
-                with self._state:
-                    self._finished += 1
-                    self._state.notify_all()
+            for result in results:
+                try:
+                    self._on_result(result)
+                except Exception:  # noqa: BLE001 - the reader must go on; the callback's error is shown
+                    traceback.print_exc()
+                finally:
+                    with self._state:
+                        self._finished += 1
+            with self._state:
+                self._state.notify_all()
         with self._state:
             self._alive = False
             lost = self._submitted - self._finished
@@ -359,8 +384,8 @@ class DetectionWorker:
             self._state.notify_all()
         if self._closing:
             return
-        if self._start_error is not None:
-            why = self._start_error
+        if self._start_error is not None or self._send_error is not None:
+            why = self._start_error or self._send_error
         else:
             self.process.join(1.0)
             if self.process.exitcode is not None:

@@ -184,9 +184,10 @@ class GlobalFrameTransformer:
         self._last_released: Optional[float] = None
         self._last_fix_input: Optional[float] = None
         self.now_: float = -math.inf
-        # track id -> (epoch, last map row (status 1 or 0), stamp)
+        # track id -> (epoch, rows released last, the track's index in them (status 1 or 0), stamp).
+        # Released rows are never changed, so they are kept, not copied per track.
         # Oldest release first (releases come in stamp order), so forgetting pops from the front.
-        self._track_last: collections.OrderedDict[int, tuple[int, np.ndarray, float]] = collections.OrderedDict()
+        self._track_last: collections.OrderedDict[int, tuple[int, np.ndarray, int, float]] = collections.OrderedDict()
         #: counters: dropped_<reason>, jumps, released, released_stale (dead-reckoned), splits ...
         self.counts: collections.Counter = collections.Counter()
 
@@ -368,14 +369,14 @@ class GlobalFrameTransformer:
         for i, tid in enumerate(rows['track_id'].tolist()):
             last = self._track_last.get(tid)
             if last is not None and last[0] < fix.epoch:
-                ended = last[1].copy()
+                ended = last[1][last[2]].copy()
                 ended['status'] = _ENDED
                 split_rows.append(ended)
                 self.counts['splits'] += 1
             if statuses[i] == _ENDED:
                 self._track_last.pop(tid, None)
             else:
-                self._track_last[tid] = (fix.epoch, rows[i].copy(), held.stamp)
+                self._track_last[tid] = (fix.epoch, rows, i, held.stamp)
                 self._track_last.move_to_end(tid)
         if split_rows:
             out.append(Released(held.stamp, np.array(split_rows, dtype=rows.dtype), 'split', fix.epoch,
@@ -389,7 +390,7 @@ class GlobalFrameTransformer:
             return
         horizon = self._last_released - self.track_memory
         remembered = self._track_last
-        while remembered and next(iter(remembered.values()))[2] < horizon:
+        while remembered and next(iter(remembered.values()))[3] < horizon:
             remembered.popitem(last=False)
 
     @property

@@ -6,7 +6,7 @@ from typing import Any
 from rosgraph_msgs.msg import Clock
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..conversions.time import ns_to_time_msg
+from ..conversions.cdr import encode_clock
 from ..nodes.base import PedsemNode
 from ..nodes.qos import MAP_QOS, TRACKS_QOS
 
@@ -62,4 +62,4 @@ class BagPlayerNode(PedsemNode):
         if self.clock_ns is not None and t_ns <= self.clock_ns:
             return
         self.clock_ns = int(t_ns)
-        self._clock.publish(Clock(clock=ns_to_time_msg(t_ns)))
+        self._clock.publish(encode_clock(t_ns))   # CDR bytes: no message object per tick

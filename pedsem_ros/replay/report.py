@@ -173,8 +173,9 @@ def _quality(session: Any, result: dict[str, Any], mode: str, files: dict[str, P
         'semantic': evaluate_against_dataset(mapper.result, mapper.road, dataset_root, fragment_cells=FRAGMENT_CELLS)}
     if mode == 'sensors':
         recorded = _recorded(work, {'/' + topics.DETECTIONS, '/' + topics.TRACKED_MAP, '/' + topics.COMPLETED_TRACKS})
-        gt_base = session.ground_truth_frames.get(topics.GT_PEDESTRIANS_BASE, [])
-        gt_map = session.ground_truth_frames.get(topics.GT_PEDESTRIANS, [])
+        truth = session.read_ground_truth_frames()
+        gt_base = truth.get(topics.GT_PEDESTRIANS_BASE, [])
+        gt_map = truth.get(topics.GT_PEDESTRIANS, [])
         quality['detection'] = _detection_quality(recorded['/' + topics.DETECTIONS], gt_base)
         from ..conversions.encoding import decode_completed_tracks
         rows = [decode_completed_tracks(m) for _, m in recorded['/' + topics.COMPLETED_TRACKS]]

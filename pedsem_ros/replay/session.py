@@ -53,9 +53,12 @@ DECODE_CHECK_AFTER = 2.0
 #: every subscription's history depth, so nothing is overwritten.
 PLAY_BATCH = 16
 #: Messages a helper process (the detector's engine) may still be working on when the player
-#: sends the next one. The graph handles other messages meanwhile; downstream nodes order their
-#: input by stamps, so the outputs do not depend on it (tests compare with the helper off).
-HELPER_LEAD = 8
+#: sends the next one: about 2 s of the demo drive's sensor messages, so that the player rarely
+#: waits for the helper where detection is slow and the graph's own work is light. The graph
+#: handles other messages meanwhile; downstream nodes order their input by stamps, so the
+#: outputs do not depend on it (tests compare with the helper off). Far below the tracker's
+#: odometry history (10 s), which detections this late must still find.
+HELPER_LEAD = 64
 #: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
 _read_cloud = view_reader(PointCloud2, deserialize_message)
 
@@ -147,8 +150,6 @@ class ReplaySession:
         self.options = options
         self.log = log or (lambda text: print(text, file=sys.stderr))
         self.plans: list[BagPlan] = []
-        #: ground-truth topic -> ``(stamp s, person ids, (n, 2) positions)`` per message
-        self.ground_truth_frames: dict[str, list[tuple[float, np.ndarray, np.ndarray]]] = {}
         self.timings: dict[str, float] = {}
         self._track_ids: dict[tuple[int, int], int] = {}
         self.replayed_sim_s = 0.0  #: simulated seconds replayed so far (read by benchmarks' samplers)
@@ -194,8 +195,12 @@ class ReplaySession:
             # Display markers cost about a sixth of a sensor replay; the clouds they are drawn
             # from are recorded anyway (Foxglove shows PointCloud2 fields directly).
             per_role[role] = {'publish_markers': False}
-        if role == 'detector' and self.options.serial:
-            per_role[role] = {**per_role.get(role, {}), 'worker_process': False}
+        if role == 'detector':
+            # Serial: the engine in the node's process. Otherwise the helper may fall behind by
+            # up to HELPER_LEAD messages and one batch more, which its backlog must take.
+            per_role[role] = {**per_role.get(role, {}),
+                              **({'worker_process': False} if self.options.serial else
+                                 {'engine_backlog': HELPER_LEAD + PLAY_BATCH})}
         declared = {p.name for p in cls.PARAMETERS}
         values: dict[str, Any] = {'use_sim_time': True}
         for name, value in per_role.get(role, {}).items():
@@ -344,11 +349,6 @@ class ReplaySession:
                 self._between_drives(executor, quiescence, nodes)
             next_tick = None
             batch = OrderedBatch(subscribers, 1 if o.serial else PLAY_BATCH)   # published since the last wait
-            # Ground-truth people are kept (as compact arrays) only when the report can score
-            # detections and tracks against them: that needs the output bag.
-            truth_topics = {t for t, g in plan.ground_truth.items()
-                            if o.record and g in (topics.GT_PEDESTRIANS, topics.GT_PEDESTRIANS_BASE)}
-            wanted = set(plan.play) | truth_topics
             try:
                 with BagReader(plan.path) as reader:
                     # A ROS 2 bag's messages go into the graph as the CDR bytes they are stored
@@ -356,12 +356,8 @@ class ReplaySession:
                     # changes nothing. Track messages of several bags are renumbered: decoded.
                     raw = set() if reader.is_ros1 else {
                         t for t, target in plan.play.items()
-                        if not (target == topics.COMPLETED_TRACKS and len(self.plans) > 1)} | truth_topics
-                    for message in reader.messages(topics=wanted, raw=raw):
-                        if message.topic in truth_topics:
-                            self.ground_truth_frames.setdefault(plan.ground_truth[message.topic], []).append(
-                                ground_truth_frame(self._truth_message(message)))
-                            continue
+                        if not (target == topics.COMPLETED_TRACKS and len(self.plans) > 1)}
+                    for message in reader.messages(topics=set(plan.play), raw=raw):
                         if next_tick is None or message.t_ns >= next_tick:
                             player.publish_clock(message.t_ns)
                             next_tick = message.t_ns + period_ns
@@ -385,6 +381,27 @@ class ReplaySession:
         progress.update(done, sim_seconds, force=True)
         progress.finish(f'replayed {done} messages, {sim_seconds:.1f} s of data')
         return sim_seconds
+
+    def read_ground_truth_frames(self) -> dict[str, list[tuple[float, np.ndarray, np.ndarray]]]:
+        """The bags' ground-truth people, per ground-truth topic: ``(stamp s, person ids, (n, 2)
+        positions)`` per message, bag after bag.
+
+        Read for the report, after the replay (scoring is not part of the replay's work), and
+        only when there is an output bag whose detections and tracks they can score."""
+        frames: dict[str, list[tuple[float, np.ndarray, np.ndarray]]] = {}
+        for plan in self.plans if self.options.record else ():
+            truth_topics = {t for t, g in plan.ground_truth.items()
+                            if g in (topics.GT_PEDESTRIANS, topics.GT_PEDESTRIANS_BASE)}
+            if not truth_topics:
+                continue
+            try:
+                with BagReader(plan.path) as reader:
+                    for message in reader.messages(topics=truth_topics, raw=not reader.is_ros1):
+                        frames.setdefault(plan.ground_truth[message.topic], []).append(
+                            ground_truth_frame(self._truth_message(message)))
+            except BagError as err:
+                raise ReplayInputError(f'{plan.path}: {err}') from err
+        return frames
 
     @staticmethod
     def _truth_message(message: Any) -> Any:
