@@ -85,3 +85,29 @@ def test_planar_buffer_matches_the_3d_buffer():
     for row, t in zip(many, (hist.oldest, 0.5 * (hist.oldest + hist.newest), hist.newest)):
         single = hist.lookup(t)
         assert row == pytest.approx((single.x, single.y, single.yaw), abs=1e-9)
+
+
+def test_kept_poses_are_those_of_a_plain_sorted_list():
+    """Against a reference: after every insert (steady stream, gaps, late poses) the buffer keeps
+    the poses within ``max_duration`` of the newest (at least one), at most ``capacity``."""
+    rng = np.random.default_rng(12)
+    buf = PlanarPoseBuffer(max_duration=0.5, capacity=40)
+    kept: list[float] = []
+    t = 0.0
+    for _ in range(3000):
+        step = rng.choice([0.02, 0.02, 0.02, 1.3, -0.1])   # mostly steady; a gap; a late pose
+        stamp = round(t + step + rng.uniform(0.0, 0.001), 6)
+        if step > 0:
+            t = stamp
+        try:
+            buf.add(stamp, Pose2D(stamp, 0.0, 0.0))
+        except PoseBufferError:
+            assert (kept and stamp < kept[-1] - 0.5) or stamp in kept
+            continue
+        if len(kept) == 40:
+            kept.pop(0)
+        kept = sorted(kept + [stamp])
+        horizon = kept[-1] - 0.5
+        while len(kept) > 1 and kept[0] < horizon:
+            kept.pop(0)
+        assert buf._rows[:, 0].tolist() == kept

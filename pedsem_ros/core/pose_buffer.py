@@ -99,10 +99,15 @@ class _StampedRows:
             self._data[at + 1:end + 1] = self._data[at:end].copy()
             self._data[at] = row
         self._n += 1
-        # Drop poses older than the kept duration behind the newest one.
-        horizon = self._data[self._start + self._n - 1, 0] - self.max_duration
-        drop = min(int(np.searchsorted(self._rows[:, 0], horizon)), self._n - 1)
-        if drop > 0:
+        # Drop poses older than the kept duration behind the newest one. In a steady stream
+        # that is none or the oldest alone, which two comparisons decide without a search.
+        data, start = self._data, self._start
+        horizon = data[start + self._n - 1, 0] - self.max_duration
+        if data[start, 0] < horizon:
+            if self._n > 2 and data[start + 1, 0] >= horizon:
+                drop = 1
+            else:
+                drop = min(int(np.searchsorted(self._rows[:, 0], horizon)), self._n - 1)
             self._start += drop
             self._n -= drop
 
