@@ -119,10 +119,13 @@ def pointcloud2_to_array(msg: PointCloud2, native: bool = False) -> np.ndarray:
     if len(buffer) < row_step * height:
         raise PointCloudError(f'data holds {len(buffer)} bytes, expected {row_step * height} '
                               f'({height} rows of {row_step})')
-    raw = np.frombuffer(buffer, dtype=np.uint8, count=row_step * height)
-    rows = raw.reshape(height, row_step)[:, :width * point_step]
-    packed = np.ascontiguousarray(rows).reshape(-1)
-    points = packed.view(dtype).copy() if packed.size else np.empty(0, dtype=dtype)
+    if height == 1 and row_step == width * point_step and width:
+        points = np.frombuffer(buffer, dtype=dtype, count=width).copy()   # unorganised, unpadded: one copy
+    else:
+        raw = np.frombuffer(buffer, dtype=np.uint8, count=row_step * height)
+        rows = raw.reshape(height, row_step)[:, :width * point_step]
+        packed = np.ascontiguousarray(rows).reshape(-1)
+        points = packed.view(dtype).copy() if packed.size else np.empty(0, dtype=dtype)
     if native and not points.dtype.isnative:
         points = points.astype(points.dtype.newbyteorder('='))
     return points.reshape(height, width) if height > 1 else points.reshape(width)
