@@ -231,21 +231,15 @@ class _Reader:
     def array(self, kind: str, size: int) -> np.ndarray:
         """A ``sequence<kind>`` (``'f'`` float32, ``'d'`` float64) at the cursor, as a read-only array."""
         (n,) = self.unpack(_U32, 4)
-        if n:  # the elements are aligned to their size (an empty sequence has no padding)
+        return self.fixed(kind, size, n)
+
+    def fixed(self, kind: str, size: int, n: int) -> np.ndarray:
+        """``n`` elements of ``kind`` (``size`` bytes each) at the cursor, as a read-only view of the bytes."""
+        if n:  # the elements are aligned to their size (no elements, no padding)
             self.pos += -(self.pos - 4) % size
         end = self.pos + n * size
         if end > len(self.buf):
             raise CdrError(f'{n} elements announced at byte {self.pos}, {len(self.buf) - self.pos} bytes present')
-        values = np.frombuffer(self.buf, dtype=np.dtype(kind).newbyteorder(self.order), count=n, offset=self.pos)
-        self.pos = end
-        return values
-
-    def fixed(self, kind: str, size: int, n: int) -> np.ndarray:
-        """An array of ``n`` elements (``'d'`` float64 ...) at the cursor, as a read-only view of the bytes."""
-        self.pos += -(self.pos - 4) % size
-        end = self.pos + n * size
-        if end > len(self.buf):
-            raise CdrError(f'truncated at byte {self.pos}: {n} elements of {size} bytes expected')
         values = np.frombuffer(self.buf, dtype=np.dtype(kind).newbyteorder(self.order), count=n, offset=self.pos)
         self.pos = end
         return values

@@ -9,7 +9,8 @@ reason and a log line), and whether images were in use.
 
 A :class:`DetectionWorker` runs a runner in a helper process (started as every helper of the
 graph is, :mod:`pedsem_ros.core.processes`). Jobs go through a pipe in the order they are
-submitted, and results come back in that order, to a callback on a reader thread of the parent.
+submitted (those waiting together in one message), and results come back in that order, to a
+callback on a reader thread of the parent.
 The engine sees the same jobs in the same order as in-process, so it gives the same detections;
 only the moment they come out changes. The node keeps working while the engine detects, and the
 engine's numpy and OpenCV work no longer holds the node graph's interpreter lock.
@@ -327,8 +328,8 @@ class DetectionWorker:
         if not self._start():
             return
         while True:
-            # Every job waiting goes in one write, and its results come back in one: per job,
-            # the two threads here then take the interpreter lock once, not several times.
+            # Every job waiting goes in one write, and their results come back in one: the two
+            # threads here wake (and take the interpreter lock) once per batch, not per job.
             jobs = [self._outbox.get()]
             while jobs[-1] is not None and len(jobs) < self.MAX_BATCH:
                 try:
