@@ -169,6 +169,33 @@ def test_message_accounting_and_reliable_inputs(ros):
     plain.destroy_node()
 
 
+def test_reliable_inputs_deepen_every_history_but_a_latched_maps(ros):
+    """Replay may have more than a stream's 50 messages in flight to one subscription (the
+    detector's helper running ahead): a shallower history would overwrite some, and the replay
+    would wait for them until it stalls. Maps keep depth 1: the latest wins by design."""
+    from std_msgs.msg import String
+
+    from pedsem_ros.nodes.base import REPLAY_INPUT_DEPTH
+    from pedsem_ros.nodes.qos import MAP_QOS, SENSOR_QOS, STREAM_QOS, TRACKS_QOS
+
+    class Inputs(PedsemNode):
+        NODE_NAME = 'inputs'
+
+        def __init__(self, **kwargs):
+            super().__init__(self.NODE_NAME, **kwargs)
+            self.subs = {name: self.create_subscription(String, name, lambda m: None, qos) for name, qos in
+                         (('sensor', SENSOR_QOS), ('stream', STREAM_QOS), ('tracks', TRACKS_QOS), ('map', MAP_QOS))}
+
+    node = ros.add(Inputs(context=ros.context, reliable_inputs=True))
+    depths = {name: sub.qos_profile.depth for name, sub in node.subs.items()}
+    assert depths == {'sensor': REPLAY_INPUT_DEPTH, 'stream': REPLAY_INPUT_DEPTH, 'tracks': REPLAY_INPUT_DEPTH, 'map': 1}
+    assert all(sub.qos_profile.reliability == rclpy.qos.ReliabilityPolicy.RELIABLE for sub in node.subs.values())
+    assert node.subs['tracks'].qos_profile.durability == rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL
+    live = Inputs(context=ros.context)
+    assert live.subs['stream'].qos_profile.depth == STREAM_QOS.depth
+    live.destroy_node()
+
+
 def test_view_subscription_reads_bytes_counts_garbage_and_refuses_unknown_types(ros):
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message

@@ -45,7 +45,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
@@ -54,8 +54,16 @@ from ..conversions import cdr
 __all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory']
 
 Validator = Callable[[Any], 'str | None']
-#: History depth of sensor subscriptions under ``reliable_inputs`` (replay bursts stay below it).
+#: History depth of subscriptions under ``reliable_inputs``: replay's bursts stay far below it
+#: (the player's batches, the detector's helper running ahead, a tracker releasing held detections).
 REPLAY_INPUT_DEPTH = 200
+
+
+def _latched_map(qos: QoSProfile) -> bool:
+    """A depth-1 transient-local profile: a map, of which only the latest matters."""
+    return qos.durability == DurabilityPolicy.TRANSIENT_LOCAL and qos.depth == 1
+
+
 #: Topics every node has, left out of the message accounting.
 _SYSTEM_TOPICS = frozenset({'/parameter_events', '/rosout'})
 
@@ -205,9 +213,11 @@ class PedsemNode(Node):
                             qos_profile: QoSProfile | int, *, view: bool = False, **kwargs: Any) -> Subscription:
         """``Node.create_subscription`` that counts processed messages per resolved topic.
 
-        With ``reliable_inputs`` (set by ``pedsem replay``), a best-effort profile is made
-        reliable and its history at least :data:`REPLAY_INPUT_DEPTH` deep, so that neither the
-        middleware nor the reader's history drops a replayed message.
+        With ``reliable_inputs`` (set by ``pedsem replay``), every profile but the latched maps'
+        (depth 1: the latest wins by design) is made reliable and its history at least
+        :data:`REPLAY_INPUT_DEPTH` deep, so that neither the middleware nor the reader's history
+        drops a message: replay never waits between two messages a node publishes in one
+        callback, nor for the results the detector's helper publishes meanwhile.
 
         With ``view``, the subscription takes the serialized bytes and the callback gets a
         read-only view of them from :mod:`pedsem_ros.conversions.cdr` (same field names, several
@@ -216,8 +226,8 @@ class PedsemNode(Node):
         the type are counted (``undecodable``), logged, reported to the ``io_listeners`` and
         skipped: rclpy itself would drop them without a word.
         """
-        if isinstance(qos_profile, QoSProfile) and self._reliable_inputs \
-                and qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT:
+        if self._reliable_inputs and isinstance(qos_profile, QoSProfile) and not _latched_map(qos_profile) \
+                and (qos_profile.reliability != ReliabilityPolicy.RELIABLE or qos_profile.depth < REPLAY_INPUT_DEPTH):
             qos_profile = copy.copy(qos_profile)
             qos_profile.reliability = ReliabilityPolicy.RELIABLE
             qos_profile.depth = max(qos_profile.depth, REPLAY_INPUT_DEPTH)

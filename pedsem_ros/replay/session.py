@@ -33,7 +33,7 @@ from .. import topics
 from ..bag import BagError, BagReader, message_class
 from ..conversions.cdr import CdrError, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
-from ..nodes.base import PedsemNode
+from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode
 from .engine import OrderedBatch, Quiescence, ReplayStall
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .player import BagPlayerNode
@@ -59,6 +59,9 @@ PLAY_BATCH = 16
 #: outputs do not depend on it (tests compare with the helper off). Far below the tracker's
 #: odometry history (10 s), which detections this late must still find.
 HELPER_LEAD = 64
+# What the player and the helper may have in flight must fit every subscription's history
+# (``reliable_inputs``), with room for a node that publishes several messages in one callback.
+assert HELPER_LEAD + PLAY_BATCH <= REPLAY_INPUT_DEPTH // 2
 #: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
 _read_cloud = view_reader(PointCloud2, deserialize_message)
 
@@ -271,7 +274,7 @@ class ReplaySession:
                             recorded.append((pub.topic_name, type_name(pub.msg_type), pub.msg_type))
                 recorder = RecorderNode(work / 'bag', sorted(set(recorded), key=lambda r: r[0]),
                                         latched=_latched_topics(nodes), clock_ns=lambda: player.clock_ns or 0,
-                                        context=context, start_parameter_services=False)
+                                        context=context, reliable_inputs=True, start_parameter_services=False)
             everyone = nodes + [player] + ([recorder] if recorder else [])
             executor = self._make_executor(context)
             for node in everyone:
