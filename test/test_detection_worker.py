@@ -97,23 +97,29 @@ def test_rebuild_keeps_the_camera_and_releases_what_waits():
     assert runner.engine.camera is None
 
 
+class _Losses:
+    """A worker's ``on_lost``: its ``(count, why)`` calls, and an event the first one sets."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[int, str]] = []
+        self.reported = threading.Event()
+
+    def __call__(self, count: int, why: str) -> None:
+        self.calls.append((count, why))
+        self.reported.set()
+
+
 def test_a_helper_that_dies_reports_its_lost_messages_and_takes_no_more():
-    lost = []
-    done = threading.Event()
-
-    def on_lost(count, why):
-        lost.append((count, why))
-        done.set()
-
-    worker = DetectionWorker(_config(), lambda result: None, on_lost)
+    lost = _Losses()
+    worker = DetectionWorker(_config(), lambda result: None, lost)
     try:
         rng = np.random.default_rng(5)
         scan = person_scan(np.array([[2.0, 0.0]]), rng)
         assert worker.submit(('scan', 1.0, scan, ANGLE_MIN, INC, 0.05, 30.0))
         assert worker.wait_idle(30.0)
         worker.process.kill()
-        assert done.wait(10.0)
-        assert lost[0][0] == 0 and 'exit code' in lost[0][1]
+        assert lost.reported.wait(10.0)
+        assert lost.calls[0][0] == 0 and 'exit code' in lost.calls[0][1]
         assert not worker.alive and not worker.submit(('flush',))
     finally:
         worker.close()
@@ -122,26 +128,24 @@ def test_a_helper_that_dies_reports_its_lost_messages_and_takes_no_more():
 def test_a_job_that_cannot_be_sent_ends_the_helper_and_says_why():
     """Without a sender no job would reach the helper and the node would wait forever: the
     helper is ended, and every job in flight is reported lost, with the reason."""
-    lost = []
-    done = threading.Event()
-    worker = DetectionWorker(_config(), lambda result: None, lambda count, why: (lost.append((count, why)), done.set()))
+    lost = _Losses()
+    worker = DetectionWorker(_config(), lambda result: None, lost)
     try:
         assert worker.submit(('camera', lambda: None))   # a lambda cannot be pickled
-        assert done.wait(30.0)
-        assert lost[0][0] == 1 and 'could not be sent' in lost[0][1]
+        assert lost.reported.wait(30.0)
+        assert lost.calls[0][0] == 1 and 'could not be sent' in lost.calls[0][1]
         assert not worker.alive and not worker.submit(('flush',))
     finally:
         worker.close()
 
 
 def test_a_helper_that_cannot_build_its_engine_says_why():
-    lost = []
-    done = threading.Event()
-    worker = DetectionWorker(_config(leg_model_path='/no/such/model.json'), lambda result: None,
-                             lambda count, why: (lost.append(why), done.set()))
+    lost = _Losses()
+    worker = DetectionWorker(_config(leg_model_path='/no/such/model.json'), lambda result: None, lost)
     try:
-        assert done.wait(30.0)
-        assert 'could not start' in lost[0] and '/no/such/model.json' in lost[0]
+        assert lost.reported.wait(30.0)
+        why = lost.calls[0][1]
+        assert 'could not start' in why and '/no/such/model.json' in why
     finally:
         worker.close()
 

@@ -11,9 +11,9 @@ and the detector's inputs :func:`decode_laserscan`, :func:`decode_compressed_ima
 :func:`decode_camera_info` read the serialized bytes (plain CDR, either byte order) into light,
 read-only *views*: named tuples with the field names of the ROS message
 (``msg.header.stamp.sec``, ``msg.pose.pose.position.x``, ``msg.fields[i].datatype`` ...), so code
-written for the message objects reads them unchanged. Covariances, a scan's ranges and a camera's matrices are numpy
-arrays (read-only, a scan's sharing the received bytes); a cloud's or an image's ``data`` is a
-``memoryview`` of the received bytes. :func:`encode_pointcloud2` writes a structured array
+written for the message objects reads them unchanged. Covariances, a scan's ranges and a
+camera's matrices are numpy arrays, read-only views of the received bytes; a cloud's or an
+image's ``data`` is a ``memoryview`` of them. :func:`encode_pointcloud2` writes a structured array
 straight to the bytes a ``PointCloud2`` publisher sends.
 
 A payload in another encapsulation (XCDR2, parameter lists) raises :class:`CdrUnsupported`:
@@ -175,7 +175,6 @@ _STEPS = {'<': struct.Struct('<III'), '>': struct.Struct('>III')}        # point
 _POSE = {'<': struct.Struct('<7d'), '>': struct.Struct('>7d')}     # position, orientation
 _TWIST = {'<': struct.Struct('<6d'), '>': struct.Struct('>6d')}    # linear, angular
 _SCAN_GEOMETRY = {'<': struct.Struct('<7f'), '>': struct.Struct('>7f')}    # angle_min .. range_max
-_CAMERA_MATRICES = {'<': struct.Struct('<30d'), '>': struct.Struct('>30d')}  # k, r, p
 _CAMERA_TAIL = {'<': struct.Struct('<6I?'), '>': struct.Struct('>6I?')}    # binning x y, roi
 
 
@@ -339,7 +338,7 @@ def decode_camera_info(data: bytes | memoryview) -> CameraInfo:
     height, width = r.unpack(_HEIGHT_WIDTH, 4)
     model = r.string()
     d = r.array('d', 8)
-    m = np.array(r.unpack(_CAMERA_MATRICES, 8))
+    m = r.fixed('d', 8, 30)   # k, r, p
     bx, by, x0, y0, h, w, rectify = r.unpack(_CAMERA_TAIL, 4)
     return CameraInfo(header, height, width, model, d, m[:9], m[9:18], m[18:], bx, by,
                       RegionOfInterest(x0, y0, h, w, bool(rectify)))

@@ -51,7 +51,7 @@ from rclpy.subscription import Subscription
 
 from ..conversions import cdr
 
-__all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory']
+__all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory', 'latched_map']
 
 Validator = Callable[[Any], 'str | None']
 #: History depth of subscriptions under ``reliable_inputs``: replay's bursts stay far below it
@@ -59,7 +59,7 @@ Validator = Callable[[Any], 'str | None']
 REPLAY_INPUT_DEPTH = 200
 
 
-def _latched_map(qos: QoSProfile) -> bool:
+def latched_map(qos: QoSProfile) -> bool:
     """A depth-1 transient-local profile: a map, of which only the latest matters."""
     return qos.durability == DurabilityPolicy.TRANSIENT_LOCAL and qos.depth == 1
 
@@ -226,7 +226,7 @@ class PedsemNode(Node):
         the type are counted (``undecodable``), logged, reported to the ``io_listeners`` and
         skipped: rclpy itself would drop them without a word.
         """
-        if self._reliable_inputs and isinstance(qos_profile, QoSProfile) and not _latched_map(qos_profile) \
+        if self._reliable_inputs and isinstance(qos_profile, QoSProfile) and not latched_map(qos_profile) \
                 and (qos_profile.reliability != ReliabilityPolicy.RELIABLE or qos_profile.depth < REPLAY_INPUT_DEPTH):
             qos_profile = copy.copy(qos_profile)
             qos_profile.reliability = ReliabilityPolicy.RELIABLE

@@ -275,8 +275,7 @@ class DetectionWorker:
         self._conn, self._child_conn = ctx.Pipe(duplex=True)
         self.process = ctx.Process(target=_serve, args=(self._child_conn, dict(config)),
                                    name='pedsem_detection_engine', daemon=True)
-        self._start_error: str | None = None
-        self._send_error: str | None = None
+        self._failure: str | None = None   # why the sender thread gave up (the reader reports it)
         self._state = threading.Condition()
         self._submitted = 0
         self._finished = 0
@@ -318,7 +317,7 @@ class DetectionWorker:
             with processes.main_module_hidden():
                 self.process.start()
         except Exception as err:  # noqa: BLE001 - no process can start here: every job is lost
-            self._start_error = f'the detection engine process could not start: {type(err).__name__}: {err}'
+            self._failure = f'the detection engine process could not start: {type(err).__name__}: {err}'
             return False
         finally:
             self._child_conn.close()  # the helper holds its end now; without a helper the reader sees EOF
@@ -337,9 +336,11 @@ class DetectionWorker:
                 except queue.Empty:
                     break
             closing = jobs[-1] is None
+            if closing:
+                jobs.pop()
             try:
-                if len(jobs) > closing:
-                    self._conn.send(jobs[:len(jobs) - closing])
+                if jobs:
+                    self._conn.send(jobs)
                 if closing:
                     self._conn.send(None)
             except (OSError, ValueError):
@@ -347,7 +348,7 @@ class DetectionWorker:
             except Exception as err:  # noqa: BLE001 - a job that cannot be sent (pickled)
                 # Without this thread no job reaches the helper: end it, so that the reader
                 # reports every job in flight lost and the node detects in its own process.
-                self._send_error = f'jobs could not be sent to the detection engine: {type(err).__name__}: {err}'
+                self._failure = f'jobs could not be sent to the detection engine: {type(err).__name__}: {err}'
                 self.process.kill()
                 return
             if closing:
@@ -385,8 +386,8 @@ class DetectionWorker:
             self._state.notify_all()
         if self._closing:
             return
-        if self._start_error is not None or self._send_error is not None:
-            why = self._start_error or self._send_error
+        if self._failure is not None:
+            why = self._failure
         else:
             self.process.join(1.0)
             if self.process.exitcode is not None:

@@ -33,7 +33,7 @@ from .. import topics
 from ..bag import BagError, BagReader, message_class
 from ..conversions.cdr import CdrError, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
-from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode
+from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode, latched_map
 from .engine import OrderedBatch, Quiescence, ReplayStall
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .player import BagPlayerNode
@@ -194,19 +194,19 @@ class ReplaySession:
             'semantic_mapper': {'road_map_yaml': str(files['road_map']),
                                 'road_links_yaml': str(files['road_links'])},
         }
+        mine = per_role.setdefault(role, {})
         if role in ('detector', 'tracker') and not self.options.markers:
             # Display markers cost about a sixth of a sensor replay; the clouds they are drawn
             # from are recorded anyway (Foxglove shows PointCloud2 fields directly).
-            per_role[role] = {'publish_markers': False}
-        if role == 'detector':
-            # Serial: the engine in the node's process. Otherwise the helper may fall behind by
-            # up to HELPER_LEAD messages and one batch more, which its backlog must take.
-            per_role[role] = {**per_role.get(role, {}),
-                              **({'worker_process': False} if self.options.serial else
-                                 {'engine_backlog': HELPER_LEAD + PLAY_BATCH})}
+            mine['publish_markers'] = False
+        if role == 'detector' and self.options.serial:
+            mine['worker_process'] = False     # the engine in the node's process
+        elif role == 'detector':
+            # The helper may fall behind by up to HELPER_LEAD messages and one batch more.
+            mine['engine_backlog'] = HELPER_LEAD + PLAY_BATCH
         declared = {p.name for p in cls.PARAMETERS}
         values: dict[str, Any] = {'use_sim_time': True}
-        for name, value in per_role.get(role, {}).items():
+        for name, value in mine.items():
             if name not in declared:
                 raise ReplayStall(f'{cls.__name__} has no parameter {name!r}, which replay sets')
             values[name] = value
@@ -521,14 +521,7 @@ class ReplaySession:
 
 def _latched_topics(nodes: Iterable[PedsemNode]) -> set[str]:
     """Topics with a depth-1 transient-local publisher: latest-wins maps, excluded from pacing."""
-    from rclpy.qos import DurabilityPolicy
-    out = set()
-    for node in nodes:
-        for pub in node.publishers:
-            qos = pub.qos_profile
-            if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL and qos.depth == 1:
-                out.add(pub.topic_name)
-    return out
+    return {pub.topic_name for node in nodes for pub in node.publishers if latched_map(pub.qos_profile)}
 
 
 def _move_into_place(work: Path, out: Path) -> None:
