@@ -237,3 +237,45 @@ def test_view_subscription_reads_bytes_counts_garbage_and_refuses_unknown_types(
     assert got[0].pose.pose.position.x == 4.5 and got[1].child_frame_id == 'base_link'
     assert node.error_counts['undecodable'] == 1
     assert listener.bad == [('/odom_in', 'nav_msgs/msg/Odometry')]
+
+
+def test_nodes_following_one_clock_read_the_ticks_it_receives(ros):
+    """Replay gives the graph one /clock subscription: the followers' clocks read each tick as
+    soon as the source's subscription takes it, and the followers subscribe to nothing."""
+    from rosgraph_msgs.msg import Clock
+
+    sim = [Parameter('use_sim_time', value=True)]
+    source = ros.add(ToyNode(context=ros.context, parameter_overrides=sim))
+    followers = [ros.add(PedsemNode(f'follower_{i}', context=ros.context, parameter_overrides=sim)) for i in range(2)]
+    for node in followers:
+        assert node.subscribed_topics == ['/clock']
+        node.follow_clock_of(source)
+        node.follow_clock_of(source)   # twice: nothing more happens
+    assert source.subscribed_topics == ['/clock'] and all(n.subscribed_topics == [] for n in followers)
+    ticker = ros.node('ticker')
+    clock_pub = ticker.create_publisher(Clock, '/clock', 10)
+    assert ros.spin_until(lambda: clock_pub.get_subscription_count() >= 1)
+    assert ros.node('counter').count_subscribers('/clock') == 1
+    for seconds in (3, 7, 12):
+        msg = Clock()
+        msg.clock.sec = seconds
+        clock_pub.publish(msg)
+        assert ros.spin_until(lambda: source.get_clock().now().nanoseconds == seconds * 10**9)
+        assert [n.get_clock().now().nanoseconds for n in followers] == [seconds * 10**9] * 2
+    assert source.io_snapshot()[0] == {'/clock': 3}
+
+
+def test_following_a_clock_needs_sim_time_and_one_source(ros):
+    sim = [Parameter('use_sim_time', value=True)]
+    wall = ros.add(PedsemNode('wall', context=ros.context))
+    a, b, c = (ros.add(PedsemNode(name, context=ros.context, parameter_overrides=sim)) for name in 'abc')
+    with pytest.raises(ValueError, match='use_sim_time'):
+        wall.follow_clock_of(a)
+    with pytest.raises(ValueError, match='use_sim_time'):
+        a.follow_clock_of(wall)
+    b.follow_clock_of(a)
+    with pytest.raises(ValueError, match='follows the clock of a'):
+        c.follow_clock_of(b)           # b has no subscription of its own
+    with pytest.raises(ValueError, match='already shares'):
+        a.follow_clock_of(c)           # a drives b's clock
+    assert a.subscribed_topics == ['/clock'] and b.subscribed_topics == [] and c.subscribed_topics == ['/clock']

@@ -104,6 +104,33 @@ def test_wait_may_leave_background_work_unfinished_up_to_a_bound(ros):
     ledger.close()
 
 
+def test_wait_bounds_how_long_ago_unfinished_background_work_started(ros):
+    """The helper may fall behind by a number of messages, and by at most ``max_lag`` seconds of
+    simulated time: its late detections must still find the odometry the nodes keep."""
+    import threading
+    source, nodes = _graph(ros)
+    now = [0]
+    ledger = Quiescence(nodes, clock_ns=lambda: now[0])
+    nodes[1].background_started()                 # at 0 s
+    now[0] = 2 * 10**9
+    nodes[1].background_started()                 # at 2 s
+    now[0] = 4 * 10**9
+    source.pub.publish(String(data='x'))
+    ledger.wait(ros.executor, timeout=5.0, background=5, max_lag=5.0)   # both began within 5 s
+    assert ledger.quiescent and ledger.background == 2
+    with pytest.raises(ReplayStall, match='2 messages in a helper process'):
+        ledger.wait(ros.executor, timeout=0.3, background=5, max_lag=3.0)   # the first began 4 s ago
+    timer = threading.Timer(0.2, nodes[1].background_finished)            # the oldest finishes
+    timer.start()
+    ledger.wait(ros.executor, timeout=5.0, background=5, max_lag=3.0)
+    assert ledger.background == 1
+    timer.join()
+    with pytest.raises(ReplayStall):
+        ledger.wait(ros.executor, timeout=0.3, background=5, max_lag=1.0)   # the other began 2 s ago
+    ledger.wait(ros.executor, timeout=5.0, background=1)   # no lag bound: one may stay unfinished
+    ledger.close()
+
+
 def test_ordered_batch_never_gives_a_node_two_topics():
     from pedsem_ros.replay.engine import OrderedBatch
     batch = OrderedBatch({'/odom': ['tracker', 'global_frame'], '/scan': ['detector'],

@@ -48,6 +48,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
+from rclpy.time_source import CLOCK_TOPIC
 
 from ..conversions import cdr
 
@@ -56,7 +57,7 @@ __all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory', 
 Validator = Callable[[Any], 'str | None']
 #: History depth of subscriptions under ``reliable_inputs``: replay's bursts stay far below it
 #: (the player's batches, the detector's helper running ahead, a tracker releasing held detections).
-REPLAY_INPUT_DEPTH = 200
+REPLAY_INPUT_DEPTH = 400
 
 
 def latched_map(qos: QoSProfile) -> bool:
@@ -170,6 +171,9 @@ class PedsemNode(Node):
         #: and of work outside the callbacks: ``background_started()``, ``background_finished()``.
         self.io_listeners: list[Any] = []
         self.subscribed_topics: list[str] = []
+        #: The node whose /clock subscription sets this node's clock (:meth:`follow_clock_of`), or None.
+        self.clock_source: PedsemNode | None = None
+        self._clock_followers = 0
         self._reliable_inputs = bool(reliable_inputs)
         super().__init__(node_name, **kwargs)
         self._param_specs = {p.name: p for p in self.PARAMETERS}
@@ -207,6 +211,32 @@ class PedsemNode(Node):
 
     def on_parameters_changed(self, names: list[str]) -> None:
         """Hook: called after parameters ``names`` changed at run time."""
+
+    # ---- simulated time ---------------------------------------------------------------------
+    def follow_clock_of(self, source: 'PedsemNode') -> None:
+        """Let ``source``'s ``/clock`` subscription set this node's clock, and drop this node's own.
+
+        For nodes of one process under simulated time (``pedsem replay``): each tick is then
+        delivered to one subscription, not to one per node (in a sensor replay, a third of all
+        callbacks). Both nodes must have ``use_sim_time`` set; this node's clock then reads the
+        same simulated time as ``source``'s, set in the same callback. rclpy has no public
+        handle on a node's time source: this uses ``Node._time_source`` (rclpy Jazzy).
+        """
+        for node in (self, source):
+            if not node.get_parameter('use_sim_time').value:
+                raise ValueError(f'{node.get_name()}: follow_clock_of needs use_sim_time on both nodes')
+        if source.clock_source is not None:
+            raise ValueError(f'{source.get_name()} follows the clock of {source.clock_source.get_name()}: '
+                             'follow that node instead')
+        if source is self or self.clock_source is source:
+            return
+        if self.clock_source is not None or self._clock_followers:
+            raise ValueError(f'{self.get_name()} already shares a clock with other nodes')
+        self._time_source.detach_node()   # destroys its /clock subscription; the clock stays on sim time
+        self.subscribed_topics.remove(self.resolve_topic_name(CLOCK_TOPIC))
+        source._time_source.attach_clock(self.get_clock())
+        self.clock_source = source
+        source._clock_followers += 1
 
     # ---- message accounting -----------------------------------------------------------------
     def create_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],

@@ -10,10 +10,13 @@ makes replay deterministic: the order in which callbacks run no longer depends o
 timing.
 
 Work a node does outside its callbacks (the detector's engine in a helper process) is counted
-too (``background_started`` / ``background_finished``). The player may run ahead of it by a few
+too (``background_started`` / ``background_finished``). The player may run ahead of it by some
 messages (``wait(..., background=N)``): the helper detects while the graph handles the next
-messages, and the nodes downstream order their input by stamps, not by arrival. Before anything
-that needs the whole stream (flushing the aggregator, learning) the player waits for all of it.
+messages, and the nodes downstream order their input by stamps, not by arrival. It may also run
+ahead by at most so much simulated time (``max_lag``): the oldest unfinished piece must have
+started at most that long before the player's clock, so that its results still find the
+odometry the nodes keep (a few seconds), however slow the sensors' rate. Before anything that
+needs the whole stream (flushing the aggregator, learning) the player waits for all of it.
 
 The player need not wait after every message: it publishes an :class:`OrderedBatch` and then
 waits once. The executor may run the callbacks of messages published together in its own
@@ -30,7 +33,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from typing import Iterable
+from typing import Callable, Iterable
 
 from rclpy.executors import Executor
 from rclpy.task import Future
@@ -53,8 +56,10 @@ class Quiescence:
     :meth:`close` stops listening.
     """
 
-    def __init__(self, nodes: Iterable[PedsemNode], ignore_topics: Iterable[str] = ()) -> None:
+    def __init__(self, nodes: Iterable[PedsemNode], ignore_topics: Iterable[str] = (),
+                 clock_ns: Callable[[], int] = lambda: 0) -> None:
         self.nodes = [n for n in nodes if isinstance(n, PedsemNode)]
+        self.clock_ns = clock_ns            # simulated time (ns): when background work started
         self.ignore_topics = set(ignore_topics)
         self.spins = 0
         #: ``(topic, type, error)`` of the first message a node could not decode, else None.
@@ -66,6 +71,10 @@ class Quiescence:
         self._idle: Future | None = None   # completed when the graph becomes quiescent
         self._background = 0                # background work started and not finished
         self._background_allowed = 0        # how much of it ``_idle`` may leave unfinished
+        # Start times (clock_ns) of the unfinished background work, oldest first (a helper
+        # finishes its jobs in the order they came), and the earliest one ``_idle`` may leave.
+        self._background_since: collections.deque[int] = collections.deque()
+        self._background_not_before: int | None = None
         with self._lock:
             for node in self.nodes:
                 node.io_listeners.append(self)
@@ -102,22 +111,33 @@ class Quiescence:
                 idle.set_result(True)
 
     def background_started(self) -> None:
+        started = self.clock_ns()
         with self._lock:
             self._background += 1
+            self._background_since.append(started)
 
     def background_finished(self) -> None:
         with self._lock:
             self._background -= 1
+            if self._background_since:
+                self._background_since.popleft()
             idle = self._settled_idle()
         if idle is not None:
             idle.set_result(True)
 
     def _settled_idle(self) -> Future | None:
         """Under the lock: the waiting future, taken, if the graph is now settled enough for it."""
-        if self._idle is not None and self._busy_topics == 0 and self._background <= self._background_allowed:
+        if self._idle is not None and self._busy_topics == 0 and self._background_settled():
             idle, self._idle = self._idle, None
             return idle
         return None
+
+    def _background_settled(self) -> bool:
+        """Under the lock: at most the allowed background work unfinished, none of it too old."""
+        if self._background > self._background_allowed:
+            return False
+        since, not_before = self._background_since, self._background_not_before
+        return not_before is None or not since or since[0] >= not_before
 
     def undecodable(self, topic: str, type_name: str, error: str) -> None:
         """A node skipped bytes on ``topic`` that are not a ``type_name``: kept (the first) for the player."""
@@ -152,31 +172,35 @@ class Quiescence:
         """Background work started and not yet finished."""
         return self._background
 
-    def wait(self, executor: Executor, timeout: float = 60.0, background: int = 0) -> None:
+    def wait(self, executor: Executor, timeout: float = 60.0, background: int = 0,
+             max_lag: float | None = None) -> None:
         """Spin ``executor`` until nothing is in flight and at most ``background`` pieces of
-        background work are unfinished; :class:`ReplayStall` after ``timeout`` s.
+        background work are unfinished, none started more than ``max_lag`` s (simulated time)
+        before now; :class:`ReplayStall` after ``timeout`` s.
 
         The executor runs callbacks until a future completes, which :meth:`processed` (or
         :meth:`background_finished`) completes when the graph has settled: one call into the
         executor, not one per callback.
         """
-        if self._busy_topics == 0 and self._background <= background:
-            return
+        with self._lock:
+            self._background_allowed = background
+            self._background_not_before = None if max_lag is None else self.clock_ns() - int(max_lag * 1e9)
+            if self._busy_topics == 0 and self._background_settled():
+                return
         deadline = time.monotonic() + timeout
         while True:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 detail = ', '.join(f'{t}: {got}/{exp}' for t, (exp, got) in sorted(self.missing().items()))
-                if self._background > background:
+                if not self._background_settled():
                     detail = ', '.join(filter(None, [detail, f'{self._background} messages in a helper process']))
                 raise ReplayStall(f'the node graph stopped processing messages for {timeout:.0f} s '
                                   f'(processed/expected: {detail})')
             idle = Future()
             with self._lock:
-                if self._busy_topics == 0 and self._background <= background:
+                if self._busy_topics == 0 and self._background_settled():
                     return
                 self._idle = idle
-                self._background_allowed = background
             executor.spin_until_future_complete(idle, timeout_sec=remaining)
             self.spins += 1
 

@@ -1,7 +1,8 @@
 """One replay: bags in, a semantic map out, through the real node graph under simulated time.
 
 The session builds the same node classes that run live, in one process and one context,
-with ``use_sim_time`` set. It drives a ``/clock`` from the bags' receive times and publishes
+with ``use_sim_time`` set. It drives a ``/clock`` from the bags' receive times (one subscription,
+of the first node, sets every node's clock: :meth:`PedsemNode.follow_clock_of`) and publishes
 every input message reliably, pacing by quiescence (:mod:`pedsem_ros.replay.engine`). Several
 bags are played one after another, as separate drives: between two drives the perception
 nodes are flushed and reset, and the learner keeps everything. At the end the aggregator
@@ -53,12 +54,16 @@ DECODE_CHECK_AFTER = 2.0
 #: every subscription's history depth, so nothing is overwritten.
 PLAY_BATCH = 16
 #: Messages a helper process (the detector's engine) may still be working on when the player
-#: sends the next one: about 2 s of the demo drive's sensor messages, so that the player rarely
-#: waits for the helper where detection is slow and the graph's own work is light. The graph
-#: handles other messages meanwhile; downstream nodes order their input by stamps, so the
-#: outputs do not depend on it (tests compare with the helper off). Far below the tracker's
-#: odometry history (10 s), which detections this late must still find.
-HELPER_LEAD = 64
+#: sends the next one: about 4 s of the demo drive's sensor messages, so that the player rarely
+#: waits for the helper where detection is slow and the graph's own work is light (with 64, a
+#: tenth of the play went to such waits). The graph handles other messages meanwhile;
+#: downstream nodes order their input by stamps, so the outputs do not depend on it (tests
+#: compare with the helper off).
+HELPER_LEAD = 160
+#: ... and at most this far behind the player's clock (s of bag time), nor more than half the
+#: odometry the tracker and the global frame keep (``odom_buffer_duration``): detections this
+#: late must still find their odometry, whatever the sensors' rate.
+HELPER_MAX_LAG = 5.0
 # What the player and the helper may have in flight must fit every subscription's history
 # (``reliable_inputs``), with room for a node that publishes several messages in one callback.
 assert HELPER_LEAD + PLAY_BATCH <= REPLAY_INPUT_DEPTH // 2
@@ -258,6 +263,10 @@ class ReplaySession:
                     raise ReplayInputError(str(err)) from err
                 nodes.append(node)
                 self.roles[role] = node
+            for node in nodes[1:]:
+                # One /clock subscription sets every node's clock: a tick is one delivery, not
+                # one per node (a third of a sensor replay's callbacks were ticks).
+                node.follow_clock_of(nodes[0])
             graph_topics = sorted({t for plan in self.plans for t in plan.types.items()})
             # The player makes simulated time and the recorder stamps with it: neither listens to
             # /clock (each listener costs a delivery per tick); the graph's nodes do.
@@ -280,7 +289,8 @@ class ReplaySession:
             for node in everyone:
                 executor.add_node(node)
             self._wait_for_matching(executor, everyone)
-            quiescence = Quiescence(everyone, ignore_topics=_latched_topics(everyone))
+            quiescence = Quiescence(everyone, ignore_topics=_latched_topics(everyone),
+                                    clock_ns=lambda: player.clock_ns or 0)
             play_started = time.monotonic()
             self.phase = 'play'
             sim_seconds = self._play(executor, player, quiescence, nodes, mode)
@@ -425,8 +435,9 @@ class ReplaySession:
         :data:`DECODE_CHECK_AFTER` seconds, the bytes are decoded here once, to say what is wrong.
         """
         first = min(DECODE_CHECK_AFTER, self.options.stall_timeout)
+        lead = {'background': HELPER_LEAD, 'max_lag': self._helper_max_lag()}
         try:
-            quiescence.wait(executor, timeout=first, background=HELPER_LEAD)
+            quiescence.wait(executor, timeout=first, **lead)
             if quiescence.undecodable_input is not None:
                 culprit = next((m for m in messages if _decode_error(m) is not None), messages[-1])
                 raise _undecodable(culprit, quiescence.undecodable_input[2])
@@ -436,7 +447,13 @@ class ReplaySession:
                 error = _decode_error(message)
                 if error is not None:
                     raise _undecodable(message, error) from error
-        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - first), background=HELPER_LEAD)
+        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - first), **lead)
+
+    def _helper_max_lag(self) -> float:
+        """How far (s of bag time) the detector's helper may fall behind the player."""
+        buffers = [node.params.odom_buffer_duration for role, node in self.roles.items()
+                   if role in ('tracker', 'global_frame')]
+        return min([HELPER_MAX_LAG] + [0.5 * duration for duration in buffers])
 
     def _renumber_tracks(self, bag_index: int, msg: Any) -> Any:
         """Give every (bag, track id) a new id, so tracks of different bags never collide."""
