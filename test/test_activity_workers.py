@@ -44,6 +44,45 @@ def test_processes_give_exactly_the_threads_result(by_threads):
     assert_same_model(*by_threads, model, layers)
 
 
+@pytest.mark.parametrize('backend', ['threads', 'processes'])
+def test_predicting_each_gp_once_fitted_gives_the_same_layers(by_threads, backend):
+    """fit_predict_layers starts a GP's prediction as soon as that GP is fitted (on two
+    workers, the first two are predicted while the third is fitted): the same model and layers."""
+    try:
+        model = ActivityModel(gp_params=GP_PARAMS, backend=backend)
+        layers = model.fit_predict_layers(corridor_tracks(seed=4, n_each=6), GEOMETRY)
+    finally:
+        workers.shutdown_process_pool()
+    assert_same_model(*by_threads, model, layers)
+    assert model.fit_seconds_ > 0.0 and model.predict_seconds_ > 0.0
+
+
+def test_chained_jobs_start_as_soon_as_their_first_step_is_done():
+    """On two workers, the jobs whose first step ends early go on to their second step while a
+    slow first step still runs; the results come back in the jobs' order."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    log = []
+
+    def first(name, seconds):
+        time.sleep(seconds)
+        log.append(('first', name))
+        return name
+
+    def second(name, suffix):
+        log.append(('second', name))
+        return name + suffix
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pairs = activity_model._chained(pool.submit, first, [('slow', 0.3), ('fast', 0.0), ('mid', 0.1)],
+                                        (second, ('!',)))
+    assert pairs == [('slow', 'slow!'), ('fast', 'fast!'), ('mid', 'mid!')]
+    assert log.index(('second', 'fast')) < log.index(('first', 'slow'))
+    assert log.index(('second', 'mid')) < log.index(('first', 'slow'))
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        assert activity_model._chained(pool.submit, first, [('a', 0.0), ('b', 0.0)], None) == ['a', 'b']
+
+
 def test_a_broken_pool_falls_back_to_threads(by_threads, monkeypatch):
     def dead_pool(*args):
         raise BrokenProcessPool('a worker was killed')

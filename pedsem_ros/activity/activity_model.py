@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from concurrent.futures import CancelledError, ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Mapping, Sequence
 
@@ -39,6 +39,24 @@ from .workers import BACKENDS, blas_limit, discard_process_pool, fit_gp, predict
 
 __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopped', 'ActivityModel',
            'training_tuples']
+
+
+def _chained(submit_one: Callable[..., Future], first: Callable[..., Any], per_args: Sequence[tuple],
+             then: tuple[Callable[..., Any], tuple] | None) -> list[Any]:
+    """``first(*args)`` for each ``args`` through ``submit_one(function, *args) -> Future``, in
+    order; with ``then = (second, more)``, ``(r, second(r, *more))`` pairs, each ``second`` submitted
+    as soon as its ``r`` is ready."""
+    futures = [submit_one(first, *args) for args in per_args]
+    if then is None:
+        return [future.result() for future in futures]
+    second, more = then
+    following: dict[int, Future] = {}
+    waiting = {future: i for i, future in enumerate(futures)}
+    while waiting:
+        done, _ = wait(waiting, return_when=FIRST_COMPLETED)
+        for future in done:
+            following[waiting.pop(future)] = submit_one(second, future.result(), *more)
+    return [(futures[i].result(), following[i].result()) for i in range(len(futures))]
 
 #: Layer names of ``activity/layers`` (docs/interfaces.md, "Activity layers"), in order.
 ACTIVITY_LAYERS = ('speed_mean', 'speed_var', 'vx_mean', 'vx_var', 'vy_mean', 'vy_var',
@@ -107,14 +125,21 @@ class ActivityModel:
         params.setdefault('random_state', self.random_state)
         return params
 
-    def _map_gps(self, function: Callable[..., Any], per_target: Sequence[tuple]) -> list[Any]:
-        """``function(*args, blas_threads)`` for each target's ``args``, by :attr:`backend`, in order."""
+    def _map_gps(self, function: Callable[..., Any], per_target: Sequence[tuple],
+                 then: tuple[Callable[..., Any], tuple] | None = None) -> list[Any]:
+        """``function(*args, blas_threads)`` for each target's ``args``, by :attr:`backend`, in order.
+
+        With ``then = (second, more)``, each result ``r`` goes on to ``second(r, *more,
+        blas_threads)`` as soon as it is ready, and the ``(r, second's result)`` pairs are
+        returned: with three GPs on two workers, one worker predicts the first two GPs while the
+        other fits the third, instead of waiting for it.
+        """
         jobs = max(1, int(self.n_jobs))
         if self.backend == 'processes':
             shutdowns = shutdown_count()
             try:
-                futures = [submit(jobs, function, *args, self.blas_threads) for args in per_target]
-                return [future.result() for future in futures]
+                return _chained(lambda fn, *args: submit(jobs, fn, *args, self.blas_threads), function,
+                                per_target, then)
             except (BrokenProcessPool, CancelledError, OSError) as err:
                 if shutdown_count() != shutdowns:  # stopped on purpose: no second try in threads
                     raise LearningStopped('the GP worker processes were shut down while learning') from err
@@ -123,11 +148,30 @@ class ActivityModel:
                               RuntimeWarning, stacklevel=3)
         # BLAS limits are per process: set once around the threads, not by each thread.
         with blas_limit(self.blas_threads), ThreadPoolExecutor(max_workers=jobs) as pool:
-            return list(pool.map(lambda args: function(*args, None), per_target))
+            return _chained(lambda fn, *args: pool.submit(fn, *args, None), function, per_target, then)
 
     def fit(self, tracks: Sequence[Track]) -> 'ActivityModel':
         """Classify, cluster and learn the three GPs from ``tracks`` (in ``map``)."""
         start = time.perf_counter()
+        fitted = self._map_gps(fit_gp, self._gp_training(tracks))
+        self.gps_: dict[str, SparseGPRegressor] = dict(zip(GP_TARGETS, fitted))
+        self.fit_seconds_ = time.perf_counter() - start
+        return self
+
+    def fit_predict_layers(self, tracks: Sequence[Track], geometry: GridGeometry) -> GridMap:
+        """``fit(tracks).predict_layers(geometry)``, with the same result, but each GP's prediction
+        starts as soon as that GP is fitted (sooner done when there are fewer workers than GPs).
+        ``fit_seconds_`` then covers the GPs' predictions too, ``predict_seconds_`` only the
+        layers made from them."""
+        start = time.perf_counter()
+        pairs = self._map_gps(fit_gp, self._gp_training(tracks), then=(predict_gp, (geometry,)))
+        self.gps_ = dict(zip(GP_TARGETS, [gp for gp, _ in pairs]))
+        self.fit_seconds_ = time.perf_counter() - start
+        return self._layers(geometry, [prediction for _, prediction in pairs], time.perf_counter())
+
+    def _gp_training(self, tracks: Sequence[Track]) -> list[tuple]:
+        """Classify and cluster ``tracks`` (setting the fitted attributes but ``gps_``); each
+        GP's ``(X, y, params)``."""
         if not (0.0 < self.observed_var_ratio <= 1.0):
             raise ActivityModelError('observed_var_ratio must be in (0, 1]')
         if self.backend not in BACKENDS:
@@ -144,16 +188,18 @@ class ActivityModel:
             self.clusters_ = self.clustering_.labels_
             X, targets = training_tuples(moving, self.clusters_)
             self.n_tuples_ = len(X)
-        fitted = self._map_gps(fit_gp, [(X, targets[target], self._gp_kwargs(target)) for target in GP_TARGETS])
-        self.gps_: dict[str, SparseGPRegressor] = dict(zip(GP_TARGETS, fitted))
-        self.fit_seconds_ = time.perf_counter() - start
-        return self
+        return [(X, targets[target], self._gp_kwargs(target)) for target in GP_TARGETS]
 
     # ---- outputs ---------------------------------------------------------------------------------
     def predict_layers(self, geometry: GridGeometry) -> GridMap:
         """The activity layers (:data:`ACTIVITY_LAYERS`) on ``geometry`` (in the tracks' frame)."""
         start = time.perf_counter()
         results = self._map_gps(predict_gp, [(self.gps_[target], geometry) for target in GP_TARGETS])
+        return self._layers(geometry, results, start)
+
+    def _layers(self, geometry: GridGeometry, results: Sequence[tuple[np.ndarray, np.ndarray]],
+                start: float) -> GridMap:
+        """The layers from each GP's ``(mean, var)`` on ``geometry``; ``predict_seconds_`` since ``start``."""
         with blas_limit(self.blas_threads):
             grid = GridMap(geometry)
             for target, (mean, var) in zip(GP_TARGETS, results):

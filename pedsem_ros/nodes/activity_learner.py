@@ -311,8 +311,7 @@ class ActivityLearnerNode(PedsemNode):
     def _learn(self, model: ActivityModel, tracks: list[Track], geometry: GridGeometry) -> None:
         """Worker thread: no ROS calls here; the executor publishes the result in :meth:`_poll`."""
         try:
-            model.fit(tracks)
-            layers = model.predict_layers(geometry)
+            layers = model.fit_predict_layers(tracks, geometry)   # predicts each GP once it is fitted
         except LearningStopped:
             return  # the node is shutting down: nothing to count or publish
         except (ActivityModelError, ClusteringError, GPError, ValueError, np.linalg.LinAlgError) as err:
