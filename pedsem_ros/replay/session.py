@@ -269,7 +269,7 @@ class ReplaySession:
                 node.follow_clock_of(nodes[0])
             graph_topics = sorted({t for plan in self.plans for t in plan.types.items()})
             # The player makes simulated time and the recorder stamps with it: neither listens to
-            # /clock (each listener costs a delivery per tick); the graph's nodes do.
+            # /clock (each listener costs a delivery per tick); the graph's first node does.
             player = BagPlayerNode(context=context, track_topics=frozenset({topics.COMPLETED_TRACKS}),
                                    start_parameter_services=False)
             for topic, msgtype in graph_topics:
