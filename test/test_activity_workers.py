@@ -74,7 +74,7 @@ def test_chained_jobs_start_as_soon_as_their_first_step_is_done():
         return name + suffix
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        pairs = activity_model._chained(pool.submit, first, [('slow', 0.3), ('fast', 0.0), ('mid', 0.1)],
+        pairs = activity_model._chained(pool.submit, first, [('slow', 1.0), ('fast', 0.0), ('mid', 0.1)],
                                         (second, ('!',)))
     assert pairs == [('slow', 'slow!'), ('fast', 'fast!'), ('mid', 'mid!')]
     assert log.index(('second', 'fast')) < log.index(('first', 'slow'))

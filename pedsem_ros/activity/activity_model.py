@@ -41,23 +41,6 @@ __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopp
            'training_tuples']
 
 
-def _chained(submit_one: Callable[..., Future], first: Callable[..., Any], per_args: Sequence[tuple],
-             then: tuple[Callable[..., Any], tuple] | None) -> list[Any]:
-    """``first(*args)`` for each ``args`` through ``submit_one(function, *args) -> Future``, in
-    order; with ``then = (second, more)``, ``(r, second(r, *more))`` pairs, each ``second`` submitted
-    as soon as its ``r`` is ready."""
-    futures = [submit_one(first, *args) for args in per_args]
-    if then is None:
-        return [future.result() for future in futures]
-    second, more = then
-    following: dict[int, Future] = {}
-    waiting = {future: i for i, future in enumerate(futures)}
-    while waiting:
-        done, _ = wait(waiting, return_when=FIRST_COMPLETED)
-        for future in done:
-            following[waiting.pop(future)] = submit_one(second, future.result(), *more)
-    return [(futures[i].result(), following[i].result()) for i in range(len(futures))]
-
 #: Layer names of ``activity/layers`` (docs/interfaces.md, "Activity layers"), in order.
 ACTIVITY_LAYERS = ('speed_mean', 'speed_var', 'vx_mean', 'vx_var', 'vy_mean', 'vy_var',
                    'direction_mean', 'direction_var', 'track_count', 'observed')
@@ -81,6 +64,24 @@ def training_tuples(tracks: Sequence[Track], clusters: np.ndarray) -> tuple[np.n
     sign = np.concatenate([np.full(len(t), 1.0 if c == CLUSTER_A else -1.0) for t, c in zip(tracks, clusters)])
     v = np.concatenate([t.v for t in tracks]) * sign[:, None]
     return xy, {'speed': np.hypot(v[:, 0], v[:, 1]), 'vx': v[:, 0], 'vy': v[:, 1]}
+
+
+def _chained(submit_one: Callable[..., Future], first: Callable[..., Any], per_args: Sequence[tuple],
+             then: tuple[Callable[..., Any], tuple] | None) -> list[Any]:
+    """``first(*args)`` for each ``args`` through ``submit_one(function, *args) -> Future``, in
+    order; with ``then = (second, more)``, ``(r, second(r, *more))`` pairs, each ``second`` submitted
+    as soon as its ``r`` is ready."""
+    futures = [submit_one(first, *args) for args in per_args]
+    if then is None:
+        return [future.result() for future in futures]
+    second, more = then
+    following: dict[int, Future] = {}
+    waiting = {future: i for i, future in enumerate(futures)}
+    while waiting:
+        done, _ = wait(waiting, return_when=FIRST_COMPLETED)
+        for future in done:
+            following[waiting.pop(future)] = submit_one(second, future.result(), *more)
+    return [(futures[i].result(), following[i].result()) for i in range(len(futures))]
 
 
 class ActivityModel:
