@@ -10,6 +10,20 @@ from pedsem_ros.core.geometry import (Pose2D, Transform3D, angle_difference, mat
                                       yaw_to_quaternion)
 
 
+def test_wrap_angle_of_one_float_is_the_arrays_bit_for_bit():
+    """One Python float takes a path without numpy (the tracker wraps a yaw per odometry
+    message): it must give exactly the bits of the array path."""
+    rng = np.random.default_rng(11)
+    angles = np.concatenate([rng.uniform(-50.0, 50.0, 20000), rng.uniform(-math.pi, math.pi, 20000),
+                             [0.0, -0.0, math.pi, -math.pi, 2 * math.pi, -2 * math.pi, 1e-300, 7 * math.pi]])
+    by_array = wrap_angle(angles)
+    by_float = np.array([wrap_angle(float(a)) for a in angles])
+    assert all(type(wrap_angle(float(a))) is float for a in angles[:10])
+    np.testing.assert_array_equal(by_float.view(np.int64), by_array.view(np.int64))
+    with np.errstate(invalid='ignore'):
+        assert math.isnan(wrap_angle(math.inf)) and math.isnan(float(wrap_angle(np.array(math.inf))))
+
+
 def test_wrap_angle_range_and_known_values():
     assert wrap_angle(math.pi) == pytest.approx(math.pi)
     assert wrap_angle(-math.pi) == pytest.approx(math.pi)

@@ -22,6 +22,8 @@ __all__ = [
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles (rad) into (-pi, pi]."""
+    if type(angle) is float:  # one Python float (a pose per message): the same arithmetic, without numpy
+        return math.pi - (math.pi - angle) % (2.0 * math.pi)   # float % is numpy's mod, bit for bit
     wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 

@@ -24,7 +24,7 @@ from pedsem_ros import topics
 from pedsem_ros.conversions import markers
 from pedsem_ros.conversions.encoding import EncodingError, decode_detections, encode_tracks
 from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
-from pedsem_ros.core.geometry import Pose2D
+from pedsem_ros.core.geometry import Pose2D, wrap_angle
 from pedsem_ros.core.pose_buffer import ExtrapolationError, PoseBufferError
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
@@ -61,8 +61,7 @@ def odometry_pose(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[floa
         raise OdometryMessageError('bad_odometry', 'odometry pose is not finite or its quaternion is zero')
     x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    # wrap_angle's arithmetic on one float (float % is numpy's mod): the same bits, without numpy
-    return time_msg_to_sec(msg.header.stamp), Pose2D(p.x, p.y, math.pi - (math.pi - yaw) % (2.0 * math.pi))
+    return time_msg_to_sec(msg.header.stamp), Pose2D(p.x, p.y, wrap_angle(yaw))
 
 
 def _positive(value: Any) -> str | None:

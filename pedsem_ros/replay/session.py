@@ -351,6 +351,8 @@ class ReplaySession:
         total = sum(p.message_count for p in self.plans)
         progress = _Progress(total, sum(p.duration_s for p in self.plans), self._show_progress())
         period_ns = max(1, int(o.clock_period * 1e9))
+        # How far the detector's helper may fall behind the player: fixed for the whole play.
+        self._helper_lead = {'background': HELPER_LEAD, 'max_lag': self._helper_max_lag()}
         done = 0
         sim_seconds = 0.0
         subscribers: dict[str, list[str]] = {}
@@ -435,7 +437,7 @@ class ReplaySession:
         :data:`DECODE_CHECK_AFTER` seconds, the bytes are decoded here once, to say what is wrong.
         """
         first = min(DECODE_CHECK_AFTER, self.options.stall_timeout)
-        lead = {'background': HELPER_LEAD, 'max_lag': self._helper_max_lag()}
+        lead = self._helper_lead
         try:
             quiescence.wait(executor, timeout=first, **lead)
             if quiescence.undecodable_input is not None:
