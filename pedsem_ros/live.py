@@ -1,21 +1,26 @@
 """``pedsem live``: every node in one process on a multi-threaded executor (the vehicle set-up).
 
 Each node reads its section of the parameter file (``config/golf_cart.yaml`` documents the
-golf-cart stack: topic names, frames, extrinsics). On a clean Ctrl-C every node's
-``on_shutdown`` runs before the nodes are destroyed: the aggregator completes and stores its open
-tracks, and the semantic mapper saves its latest maps.
+golf-cart stack: topic names, frames, extrinsics). On Ctrl-C (SIGINT) or SIGTERM the nodes are
+flushed in pipeline order while ROS is still up (:mod:`pedsem_ros.nodes.shutdown`): the
+detector's held detections reach the tracker, the tracker's held detections and the global
+frame's held messages reach the aggregator, which completes, stores and closes; the semantic
+mapper saves its latest maps. Then every node is destroyed.
 """
 from __future__ import annotations
 
 import importlib
+import sys
 from pathlib import Path
 from typing import Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
 from .nodes.base import PedsemNode
 from .nodes.compose import NodeGraph
+from .nodes.shutdown import StopSignal, spin_until_stopped
 
 __all__ = ['LiveError', 'NODES', 'run_live', 'node_class']
 
@@ -54,20 +59,33 @@ def run_live(params_file: Path | None = None, node_names: Sequence[str] | None =
     extra = [a for a in ros_args if a != '--']
     if extra:
         args += (['--ros-args'] if extra[0] != '--ros-args' else []) + extra
-    rclpy.init(args=args)
+    # No rclpy signal handlers: they would shut the context down before the nodes flush.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     graph: NodeGraph | None = None
+    status = 0
     try:
-        try:
-            graph = NodeGraph(classes, num_threads=threads)
-        except (ValueError, RuntimeError) as err:
-            raise LiveError(f'cannot start the nodes: {err}') from err
-        names = ', '.join(n.get_name() for n in graph.nodes)
-        graph.nodes[0].get_logger().info(f'pedsem live: running {names}')
-        graph.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        with StopSignal() as stop:
+            try:
+                graph = NodeGraph(classes, num_threads=threads)
+            except (ValueError, RuntimeError) as err:
+                raise LiveError(f'cannot start the nodes: {err}') from err
+            logger = graph.nodes[0].get_logger()
+            logger.info(f'pedsem live: running {", ".join(n.get_name() for n in graph.nodes)}')
+            try:
+                spin_until_stopped(graph.executor, stop.event)
+            except ExternalShutdownException:
+                pass
+            if stop.received:
+                logger.info(f'pedsem live: {stop.received}: flushing every node in pipeline order')
+            problems, graph = graph.shutdown(), None
+            if problems:
+                status = 1
+                print(f'pedsem live: shut down with {len(problems)} problem(s): ' + '; '.join(problems),
+                      file=sys.stderr)
+    except KeyboardInterrupt:  # a second Ctrl-C while flushing
+        status = 130
     finally:
         if graph is not None:
-            graph.shutdown()  # every node's on_shutdown, then the nodes are destroyed
+            graph.destroy()
         rclpy.try_shutdown()
-    return 0
+    return status

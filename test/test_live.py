@@ -88,3 +88,67 @@ def test_live_graph_maps_received_tracks_and_survives_ctrl_c(live_params, tmp_pa
     assert (saved / 'path.yaml').stat().st_mtime_ns >= first_save  # saved again at shutdown
     with TrackStore(tmp_path / 'var' / 'completed_tracks.sqlite') as store:
         assert store.integrity_ok()
+
+
+@pytest.mark.skipif(not (REPO / 'bags' / 'demo_campus' / 'bag' / 'metadata.yaml').exists(),
+                    reason='bundled demo bag missing')
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['sigint', 'sigterm'])
+def test_a_signal_mid_drive_stores_the_open_tracks_and_exits_cleanly(tmp_path, ros, signum):
+    """SIGINT or SIGTERM in the middle of a drive: the tracks are stored, the store is closed,
+    every node is destroyed, exit 0 and not a line of traceback. (test_shutdown.py
+    checks, in process, that every stage's pending work reaches the store, with the detection
+    engine in its helper and in the node's process.)"""
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import LaserScan
+
+    from pedsem_ros import topics
+    from pedsem_ros.bag import BagReader
+    from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
+    from pedsem_ros.perception.track_store import TrackStore
+    store = tmp_path / 'tracks.sqlite'
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        'detector_node': {'ros__parameters': {'use_point_cloud': False, 'use_camera': False}},
+        'aggregator_node': {'ros__parameters': {'store_path': str(store), 'idle_flush_time': 600.0}},
+        'global_frame_node': {'ros__parameters': {'idle_flush_time': 600.0}}}))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               AMENT_PREFIX_PATH=sys.prefix)
+    log_path = tmp_path / 'live.log'
+    with open(log_path, 'w') as log:
+        proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'live', '--params', str(params),
+                                 '--nodes', 'detector', 'tracker', 'global_frame', 'aggregator'],
+                                env=env, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            node = ros.node('drive')
+            classes = {topics.SCAN: LaserScan, topics.ODOM: Odometry, topics.LOCALIZATION_POSE: PoseWithCovarianceStamped}
+            pubs = {t: node.create_publisher(c, t, STREAM_QOS if c is PoseWithCovarianceStamped else SENSOR_QOS)
+                    for t, c in classes.items()}
+            assert ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), timeout=60), \
+                log_path.read_text()
+            ros.spin_for(0.5)   # best-effort readers match the writers a moment after the writers see them
+            with BagReader(REPO / 'bags' / 'demo_campus' / 'bag') as bag:
+                start = None
+                for message in bag.messages(topics=set(classes), raw=True):
+                    start = message.t_ns if start is None else start
+                    if message.t_ns - start > 40e9:   # people are in view and tracked then
+                        break
+                    pubs[message.topic].publish(message.msg)
+                    # a few times the sensors' rate: the best-effort queues (5 deep) keep up
+                    ros.spin_for(0.001)
+            proc.send_signal(signum)
+            assert proc.wait(timeout=60) == 0, log_path.read_text()[-3000:]
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    output = log_path.read_text()
+    assert 'Traceback' not in output and 'RCLError' not in output, output[-3000:]
+    assert f'{signal.Signals(signum).name}: flushing every node in pipeline order' in output
+    import re
+    flushed = re.search(r'shutdown: (\d+) open tracks completed and stored; the store holds (\d+) tracks', output)
+    assert flushed is not None, output[-3000:]
+    # How many tracks are still open at the signal depends on how far behind a loaded machine
+    # lets the live graph fall; test_shutdown.py pins that every open one is stored.
+    assert int(flushed.group(2)) >= max(1, int(flushed.group(1)))
+    with TrackStore(store) as opened:
+        assert opened.integrity_ok() and len(opened) == int(flushed.group(2))

@@ -203,23 +203,8 @@ def test_view_subscription_reads_bytes_counts_garbage_and_refuses_unknown_types(
 
     from pedsem_ros.conversions import cdr
 
-    class Listener:
-        def __init__(self):
-            self.bad = []
-
-        def published(self, topic):
-            pass
-
-        def processed(self, topic):
-            pass
-
-        def undecodable(self, topic, type_name, error):
-            self.bad.append((topic, type_name))
-
     got = []
     node = ros.add(ToyNode(context=ros.context))
-    listener = Listener()
-    node.io_listeners.append(listener)
     node.create_subscription(Odometry, 'odom_in', got.append, 10, view=True)
     with pytest.raises(ValueError, match='no CDR view'):
         node.create_subscription(String, 'text_in', got.append, 10, view=True)
@@ -235,8 +220,44 @@ def test_view_subscription_reads_bytes_counts_garbage_and_refuses_unknown_types(
     assert ros.spin_until(lambda: node.input_counts['/odom_in'] == 3)
     assert len(got) == 2 and all(isinstance(m, cdr.Odometry) for m in got)
     assert got[0].pose.pose.position.x == 4.5 and got[1].child_frame_id == 'base_link'
-    assert node.error_counts['undecodable'] == 1
-    assert listener.bad == [('/odom_in', 'nav_msgs/msg/Odometry')]
+    assert node.error_counts == {'undecodable': 1}
+
+
+def test_a_callback_that_raises_is_counted_and_the_node_goes_on(ros):
+    from std_msgs.msg import String
+
+    got = []
+
+    def callback(msg):
+        if msg.data == 'boom':
+            raise KeyError('no such key')
+        got.append(msg.data)
+
+    node = ros.add(ToyNode(context=ros.context))
+    node.create_subscription(String, 'text_in', callback, 10)
+    pub = ros.node('text_source').create_publisher(String, 'text_in', 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() == 1)
+    for text in ('a', 'boom', 'b'):
+        pub.publish(String(data=text))
+    assert ros.spin_until(lambda: node.input_counts['/text_in'] == 3)
+    assert got == ['a', 'b']
+    assert node.error_counts == {'callback_failed': 1}
+
+
+def test_closed_inputs_are_counted_and_not_processed(ros):
+    from std_msgs.msg import String
+
+    got = []
+    node = ros.add(ToyNode(context=ros.context))
+    node.create_subscription(String, 'text_in', got.append, 10)
+    pub = ros.node('text_source').create_publisher(String, 'text_in', 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() == 1)
+    pub.publish(String(data='before'))
+    assert ros.spin_until(lambda: node.input_counts['/text_in'] == 1)
+    node.close_inputs()
+    pub.publish(String(data='after'))
+    assert ros.spin_until(lambda: node.input_counts['/text_in'] == 2)
+    assert [m.data for m in got] == ['before']
 
 
 def test_nodes_following_one_clock_read_the_ticks_it_receives(ros):

@@ -336,8 +336,9 @@ def test_remap_file_and_command_line_remaps_combine(tmp_path):
         parse_remaps([], remap_file)
 
 
-def test_undecodable_message_in_a_sound_bag_is_a_clear_error(small_dataset, tmp_path, capfd):
-    """A message whose bytes are not its type, in a container that reads fine, is named as such.
+def test_undecodable_message_in_a_sound_bag_is_counted_and_skipped(small_dataset, tmp_path, capfd):
+    """A message whose bytes are not its type, in a container that reads fine, is one rejected
+    input of the node that subscribes to it; the replay maps the rest.
 
     (capfd, not capsys: the events executor needs a real stderr for its fault handler.)
     """
@@ -350,7 +351,10 @@ def test_undecodable_message_in_a_sound_bag_is_a_clear_error(small_dataset, tmp_
     import shutil
     shutil.copytree(small_dataset / 'prior', root / 'prior')
     out = tmp_path / 'out'
-    # Without the decode check this would end, after the stall timeout, as "stopped processing".
-    err = _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capfd,
-                         'cannot decode the sensor_msgs/msg/PointCloud2 message on')
-    assert 'stopped processing' not in err
+    assert pedsem(['replay', str(root / 'bag'), '--out', str(out), '--quiet']) == 0
+    err = capfd.readouterr().err
+    assert 'Traceback' not in err
+    assert 'that are not a sensor_msgs/msg/PointCloud2 skipped' in err
+    report = _report(out)
+    assert report['rejected_inputs'] == {'activity_learner_node': {'undecodable': 1}}
+    assert 0 < report['counts']['tracks_total'] < _report_counts_from_bag(small_dataset) + 1

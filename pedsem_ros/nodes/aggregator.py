@@ -206,6 +206,7 @@ class AggregatorNode(PedsemNode):
         """Complete and store the open tracks (if configured), retry failed writes, close the store."""
         if getattr(self, 'store', None) is None:
             return
+        stored = self.stored
         if self.params.flush_on_shutdown:
             self._complete(self.core.flush())
         if self._retry:
@@ -213,8 +214,11 @@ class AggregatorNode(PedsemNode):
             self._complete(pending)
         if self._retry:
             self.get_logger().error(f'{len(self._retry)} completed tracks could not be stored')
+        total = len(self.store)
         self.store.close()
         self.store = None
+        self.get_logger().info(f'shutdown: {self.stored - stored} open tracks completed and stored; '
+                               f'the store holds {total} tracks and is closed')
 
     def destroy_node(self) -> None:
         if getattr(self, 'store', None) is not None:

@@ -35,6 +35,7 @@ import dataclasses
 import sys
 import threading
 import time
+import traceback
 import types
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Sequence
@@ -47,8 +48,10 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.time_source import CLOCK_TOPIC
+from rclpy.timer import Timer
 
 from ..conversions import cdr
 
@@ -147,6 +150,34 @@ def config_path(config_name: str) -> Path:
     return Path(__file__).resolve().parents[2] / 'config' / f'{config_name}.yaml'
 
 
+
+def _reader(msg_type: Any, *, view: bool, raw: bool) -> Callable[[bytes], Any]:
+    """``bytes -> what the callback takes``: the bytes, a CDR view, or an rclpy message."""
+    if raw:
+        return bytes
+    if view:
+        read = cdr.view_reader(msg_type, deserialize_message)
+        if read is None:
+            raise ValueError(f'no CDR view of {cdr.type_name(msg_type)}: subscribe to it without view=True')
+        return read
+    return lambda data: deserialize_message(data, msg_type)
+
+
+def _one_line(err: BaseException) -> str:
+    """``Type: message`` on one line."""
+    text = ' '.join(str(err).split())
+    return f'{type(err).__name__}: {text}' if text else type(err).__name__
+
+
+def _raised_at(err: BaseException) -> str:
+    """``file.py:line in function`` of the innermost frame of ``err``'s traceback."""
+    frames = traceback.extract_tb(err.__traceback__)
+    if not frames:
+        return 'no traceback'
+    last = frames[-1]
+    return f'{Path(last.filename).name}:{last.lineno} in {last.name}'
+
+
 class PedsemNode(Node):
     """Base class of the pedsem_ros nodes (see the module docstring)."""
 
@@ -167,7 +198,6 @@ class PedsemNode(Node):
         self.input_counts: collections.Counter[str] = collections.Counter()
         self.output_counts: collections.Counter[str] = collections.Counter()
         #: Objects told of every counted message: ``published(topic)`` and ``processed(topic)``,
-        #: of bytes a ``view`` subscription could not read: ``undecodable(topic, type, error)``,
         #: and of work outside the callbacks: ``background_started()``, ``background_finished()``.
         self.io_listeners: list[Any] = []
         self.subscribed_topics: list[str] = []
@@ -175,6 +205,11 @@ class PedsemNode(Node):
         self.clock_source: PedsemNode | None = None
         self._clock_followers = 0
         self._reliable_inputs = bool(reliable_inputs)
+        self._inputs_closed = False
+        self._background = 0
+        #: Held by every subscription and timer callback, and by the shutdown while it flushes
+        #: the node, so that a flush never runs beside a callback of the same node.
+        self.callback_lock = threading.RLock()
         super().__init__(node_name, **kwargs)
         self._param_specs = {p.name: p for p in self.PARAMETERS}
         self.error_counts: collections.Counter[str] = collections.Counter()
@@ -240,21 +275,28 @@ class PedsemNode(Node):
 
     # ---- message accounting -----------------------------------------------------------------
     def create_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
-                            qos_profile: QoSProfile | int, *, view: bool = False, **kwargs: Any) -> Subscription:
-        """``Node.create_subscription`` that counts processed messages per resolved topic.
+                            qos_profile: QoSProfile | int, *, view: bool = False, raw: bool = False,
+                            **kwargs: Any) -> Subscription:
+        """``Node.create_subscription`` that decodes defensively and counts processed messages.
+
+        Every subscription takes the serialized bytes and decodes them here, so that no input
+        can raise out of the executor: bytes that are not a message of the type (garbage, a
+        truncated message, an unknown encapsulation, a length beyond the buffer) are counted as
+        ``undecodable``, logged in one line and skipped. An exception the callback raises on a
+        message it was given is counted as ``callback_failed`` and logged with where it was
+        raised; the node goes on.
+
+        With ``view``, the callback gets a read-only view of the bytes from
+        :mod:`pedsem_ros.conversions.cdr` (same field names, several times cheaper than rclpy's
+        message objects), for the types that module reads; a payload in another CDR
+        encapsulation is deserialised by rclpy. With ``raw``, the callback gets the bytes.
 
         With ``reliable_inputs`` (set by ``pedsem replay``), every profile but the latched maps'
         (depth 1: the latest wins by design) is made reliable and its history at least
         :data:`REPLAY_INPUT_DEPTH` deep, so that neither the middleware nor the reader's history
-        drops a message: replay never waits between two messages a node publishes in one
-        callback, nor for the results the detector's helper publishes meanwhile.
+        drops a message.
 
-        With ``view``, the subscription takes the serialized bytes and the callback gets a
-        read-only view of them from :mod:`pedsem_ros.conversions.cdr` (same field names, several
-        times cheaper than rclpy's message objects) for the types that module reads; a payload
-        in another CDR encapsulation is deserialised by rclpy. Bytes that are not a message of
-        the type are counted (``undecodable``), logged, reported to the ``io_listeners`` and
-        skipped: rclpy itself would drop them without a word.
+        After :meth:`close_inputs` messages are counted and not processed.
         """
         if self._reliable_inputs and isinstance(qos_profile, QoSProfile) and not latched_map(qos_profile) \
                 and (qos_profile.reliability != ReliabilityPolicy.RELIABLE or qos_profile.depth < REPLAY_INPUT_DEPTH):
@@ -263,35 +305,50 @@ class PedsemNode(Node):
             qos_profile.depth = max(qos_profile.depth, REPLAY_INPUT_DEPTH)
         resolved = self.resolve_topic_name(topic)
         self.subscribed_topics.append(resolved)
-        if view:
-            type_name = cdr.type_name(msg_type)
-            read = cdr.view_reader(msg_type, deserialize_message)
-            if read is None:
-                raise ValueError(f'no CDR view of {type_name}: subscribe to it without view=True')
-            kwargs['raw'] = True
+        type_name = cdr.type_name(msg_type)
+        read = _reader(msg_type, view=view, raw=raw)
 
-            def target(data: bytes) -> None:
-                try:
-                    msg = read(data)
-                except cdr.CdrError as err:
-                    self.count_error('undecodable', f'{resolved}: bytes that are not a {type_name} skipped: {err}')
-                    for listener in self.io_listeners:
-                        listener.undecodable(resolved, type_name, str(err))
-                    return
-                callback(msg)
-        else:
-            target = callback
-
-        def counted(msg: Any) -> None:
+        def on_bytes(data: bytes) -> None:
             try:
-                target(msg)
+                with self.callback_lock:
+                    if self._inputs_closed:
+                        return
+                    try:
+                        msg = read(data)
+                    except Exception as err:  # noqa: BLE001 - rclpy raises RMWError, the views CdrError
+                        self.count_error('undecodable', f'{resolved}: {len(data)} bytes that are not a '
+                                                        f'{type_name} skipped: {_one_line(err)}')
+                        return
+                    try:
+                        callback(msg)
+                    except Exception as err:  # noqa: BLE001 - one bad message must not end the node
+                        self.count_error('callback_failed', f'{resolved}: a {type_name} message skipped: '
+                                                            f'{_one_line(err)} ({_raised_at(err)})')
             finally:
                 with self._io_lock:
                     self.input_counts[resolved] += 1
                 for listener in self.io_listeners:
                     listener.processed(resolved)
 
-        return super().create_subscription(msg_type, topic, counted, qos_profile, **kwargs)
+        return super().create_subscription(msg_type, topic, on_bytes, qos_profile, raw=True, **kwargs)
+
+    def create_timer(self, timer_period_sec: float, callback: Callable[[], Any], *args: Any,
+                     **kwargs: Any) -> Timer:
+        """``Node.create_timer`` whose callback holds :attr:`callback_lock`; an exception it raises
+        is counted (``timer_failed``) and logged, and the timer goes on."""
+        def locked() -> None:
+            with self.callback_lock:
+                try:
+                    callback()
+                except Exception as err:  # noqa: BLE001 - a failing timer must not end the node
+                    self.count_error('timer_failed', f'timer {getattr(callback, "__name__", callback)!s} failed: '
+                                                     f'{_one_line(err)} ({_raised_at(err)})')
+        return super().create_timer(timer_period_sec, locked, *args, **kwargs)
+
+    def close_inputs(self) -> None:
+        """From now on, received messages are counted and skipped (shutdown: what the node holds
+        is flushed, and nothing new arrives behind it)."""
+        self._inputs_closed = True
 
     def create_publisher(self, msg_type: Any, topic: str, qos_profile: QoSProfile | int,
                          **kwargs: Any) -> Publisher:
@@ -313,16 +370,24 @@ class PedsemNode(Node):
         return publisher
 
     def background_started(self) -> None:
-        """Tell the ``io_listeners`` that work of this node goes on outside its callbacks (a helper
-        process); each call is matched by one :meth:`background_finished`, made after the work's
-        results are published."""
+        """Work of this node goes on outside its callbacks (a helper process); each call is
+        matched by one :meth:`background_finished`, made after the work's results are published."""
+        with self._io_lock:
+            self._background += 1
         for listener in self.io_listeners:
             listener.background_started()
 
     def background_finished(self) -> None:
         """One piece of background work has ended (see :meth:`background_started`)."""
+        with self._io_lock:
+            self._background -= 1
         for listener in self.io_listeners:
             listener.background_finished()
+
+    @property
+    def background_pending(self) -> int:
+        """Background work started and not finished (its results not yet published)."""
+        return self._background
 
     def io_snapshot(self) -> tuple[dict[str, int], dict[str, int]]:
         """Copies of ``(input_counts, output_counts)``, taken under the lock."""
@@ -362,23 +427,41 @@ def _with_default_params(args: list[str] | None, node_cls: type[PedsemNode]) -> 
 
 
 def run_node(node_cls: type[PedsemNode], args: list[str] | None = None, multithreaded: bool = False) -> int:
-    """Body of a node's ``main()``: init, spin until Ctrl-C or shutdown, flush, destroy, shut down."""
-    rclpy.init(args=_with_default_params(args, node_cls))
+    """Body of a node's ``main()``: init, spin until SIGINT/SIGTERM or shutdown, flush, destroy, shut down.
+
+    rclpy's signal handlers are not installed: a signal stops the spin loop, and the node's
+    ``on_shutdown`` still publishes on a live context (:mod:`pedsem_ros.nodes.shutdown`)."""
+    from .shutdown import StopSignal, shutdown_in_order, spin_until_stopped
+    rclpy.init(args=_with_default_params(args, node_cls), signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    executor = None
     status = 0
     try:
-        node = node_cls()
-        executor = MultiThreadedExecutor() if multithreaded else SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:  # invalid parameters at start-up
-        print(f'{node_cls.__name__}: {err}', file=sys.stderr)
-        status = 1
+        with StopSignal() as stop:
+            try:
+                node = node_cls()
+            except ValueError as err:  # invalid parameters at start-up
+                print(f'{node_cls.__name__}: {err}', file=sys.stderr)
+                return 1
+            executor = MultiThreadedExecutor() if multithreaded else SingleThreadedExecutor()
+            executor.add_node(node)
+            try:
+                spin_until_stopped(executor, stop.event)
+            except ExternalShutdownException:
+                pass
+            if rclpy.ok():
+                shutdown_in_order(executor, [node])
+            else:  # shut down from outside: what needs no publishing is still flushed
+                try:
+                    node.on_shutdown()
+                except Exception as err:  # noqa: BLE001 - one line, and the node is still destroyed
+                    print(f'{node.get_name()}: on_shutdown failed: {_one_line(err)}', file=sys.stderr)
+    except KeyboardInterrupt:  # a second Ctrl-C: stop flushing
+        status = 130
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
-            node.on_shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
     return status

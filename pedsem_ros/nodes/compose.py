@@ -7,8 +7,10 @@ from rclpy.context import Context
 from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.utilities import get_default_context
 
 from .base import PedsemNode
+from .shutdown import shutdown_in_order
 
 __all__ = ['NodeGraph']
 
@@ -60,12 +62,23 @@ class NodeGraph:
     def spin(self) -> None:
         self.executor.spin()
 
-    def shutdown(self) -> None:
-        """Flush every node (``on_shutdown``), then destroy the nodes and the executor."""
-        for node in self.nodes:
-            if isinstance(node, PedsemNode):
-                node.on_shutdown()
-        self.destroy()
+    def shutdown(self, timeout: float = 30.0) -> list[str]:
+        """Flush the nodes in pipeline order through the graph (:func:`~.shutdown.shutdown_in_order`),
+        then destroy them and the executor; returns the problems met (empty when nothing was lost)."""
+        pedsem_nodes = [n for n in self.nodes if isinstance(n, PedsemNode)]
+        context = self.context if self.context is not None else get_default_context()
+        problems: list[str] = []
+        try:
+            if context.ok():
+                problems = shutdown_in_order(self.executor, pedsem_nodes, timeout=timeout)
+            else:  # shut down from outside: nothing can be published any more
+                for node in pedsem_nodes:
+                    with node.callback_lock:
+                        node.close_inputs()
+                        node.on_shutdown()
+        finally:
+            self.destroy()
+        return problems
 
     def destroy(self) -> None:
         executor = getattr(self, 'executor', None)

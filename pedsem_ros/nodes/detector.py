@@ -286,9 +286,16 @@ class DetectorNode(PedsemNode):
         self._handle(self._runner.run(job))
 
     def _on_worker_result(self, result: JobResult) -> None:
-        """A result from the helper process (on its reader thread)."""
+        """A result from the helper process (on its reader thread): nothing it raises may end
+        that thread, so a failure is counted (``result_failed``) and logged in one line."""
         try:
+            if not self.context.ok():
+                self.count_error('result_failed', 'a detection result came after ROS shut down: not published')
+                return
             self._handle(result)
+        except Exception as err:  # noqa: BLE001 - the reader thread must go on
+            self.count_error('result_failed', f'a detection result could not be published: '
+                                              f'{type(err).__name__}: {err}')
         finally:
             self.background_finished()
 

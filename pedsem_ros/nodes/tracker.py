@@ -174,6 +174,14 @@ class TrackerNode(PedsemNode):
         ``odom_max_extrapolation`` beyond the newest odometry."""
         self._drain(extrapolation=self.params.odom_max_extrapolation)
 
+    def on_shutdown(self) -> None:
+        """Process the held detections (as :meth:`flush`); those the odometry never reached are
+        counted as lost (``no_odometry``)."""
+        self.flush()
+        while self._held:
+            stamp, _ = self._held.popleft()
+            self.count_error('no_odometry', f'shutdown: no odometry reached the detections at {stamp:.3f} s')
+
     def _drain(self, extrapolation: float = 0.0) -> None:
         """Process held detection messages in order, as far as the odometry covers them.
 

@@ -62,8 +62,6 @@ class Quiescence:
         self.clock_ns = clock_ns            # simulated time (ns): when background work started
         self.ignore_topics = set(ignore_topics)
         self.spins = 0
-        #: ``(topic, type, error)`` of the first message a node could not decode, else None.
-        self.undecodable_input: tuple[str, str, str] | None = None
         # Subscriptions are made in the nodes' constructors: count them once, per topic.
         self._subscribers: dict[str, int] = collections.Counter(
             t for n in self.nodes for t in n.subscribed_topics if t not in self.ignore_topics)
@@ -138,11 +136,6 @@ class Quiescence:
             return False
         since, not_before = self._background_since, self._background_not_before
         return not_before is None or not since or since[0] >= not_before
-
-    def undecodable(self, topic: str, type_name: str, error: str) -> None:
-        """A node skipped bytes on ``topic`` that are not a ``type_name``: kept (the first) for the player."""
-        if self.undecodable_input is None:
-            self.undecodable_input = (topic, type_name, error)
 
     @property
     def quiescent(self) -> bool:

@@ -46,8 +46,6 @@ __all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall', 
 #: DDS domain ids a replay picks from by default (the highest ones Fast DDS allows on one host).
 REPLAY_DOMAINS = range(201, 233)
 
-#: Seconds the graph may stay busy with one replayed message before its bytes are checked (s).
-DECODE_CHECK_AFTER = 2.0
 #: Bag messages published at most before the player waits for the graph to process them
 #: (:class:`~pedsem_ros.replay.engine.OrderedBatch`: each node still gets its inputs in bag
 #: order). One wait for several messages saves a call into the executor per message. Far below
@@ -75,17 +73,6 @@ def _undecodable(message: Any, error: Any) -> ReplayInputError:
     """The input error of a bag message whose bytes are not its type."""
     return ReplayInputError(f'cannot decode the {message.msgtype} message on {message.topic!r} '
                             f'at {message.t_ns * 1e-9:.3f} s: {error}')
-
-
-def _decode_error(message: Any) -> Exception | None:
-    """Why rclpy cannot deserialise a bag message's bytes, or None (also for a message object)."""
-    if not isinstance(message.msg, bytes):
-        return None
-    try:
-        deserialize_message(message.msg, message_class(message.msgtype))
-    except Exception as err:  # noqa: BLE001 - any failure of the decoder is the same finding
-        return err
-    return None
 
 
 @dataclasses.dataclass
@@ -429,27 +416,9 @@ class ReplaySession:
             raise _undecodable(message, err) from err
 
     def _wait_after_publish(self, executor: Executor, quiescence: Quiescence, messages: list[Any]) -> None:
-        """Wait until the graph has processed ``messages``; one that cannot be decoded is an input error.
-
-        A node's ``view`` subscription reports bytes it cannot read (the ledger keeps the
-        first). A plain subscription drops CDR bytes rclpy cannot deserialise without a word, so
-        the graph would wait for it until the stall timeout: when the graph is still busy after
-        :data:`DECODE_CHECK_AFTER` seconds, the bytes are decoded here once, to say what is wrong.
-        """
-        first = min(DECODE_CHECK_AFTER, self.options.stall_timeout)
-        lead = self._helper_lead
-        try:
-            quiescence.wait(executor, timeout=first, **lead)
-            if quiescence.undecodable_input is not None:
-                culprit = next((m for m in messages if _decode_error(m) is not None), messages[-1])
-                raise _undecodable(culprit, quiescence.undecodable_input[2])
-            return
-        except ReplayStall:
-            for message in messages:
-                error = _decode_error(message)
-                if error is not None:
-                    raise _undecodable(message, error) from error
-        quiescence.wait(executor, timeout=max(0.0, self.options.stall_timeout - first), **lead)
+        """Wait until the graph has processed ``messages`` (bytes a node cannot decode are counted
+        by that node as rejected input, and processed all the same)."""
+        quiescence.wait(executor, timeout=self.options.stall_timeout, **self._helper_lead)
 
     def _helper_max_lag(self) -> float:
         """How far (s of bag time) the detector's helper may fall behind the player."""
