@@ -225,6 +225,15 @@ def _fails_cleanly(args: list[str], out: Path, capsys, *expected: str) -> str:
     return err
 
 
+def _failed_report(out: Path) -> dict:
+    """The report of a failed run, kept with what it collected in ``<out>.failed``."""
+    failed = out.with_name(out.name + '.failed')
+    assert (failed / '.pedsem-output').is_file()
+    report = json.loads((failed / 'report.json').read_text())
+    assert report['status'] == 'failed'
+    return report
+
+
 def _copy_dataset(src: Path, dst: Path, with_prior: bool = True) -> Path:
     import shutil
     shutil.copytree(src / 'bag', dst / 'bag')
@@ -240,6 +249,35 @@ def test_truncated_bag_is_a_clear_error(small_dataset, tmp_path, capsys):
     mcap.write_bytes(data[: len(data) // 2])
     out = tmp_path / 'out'
     _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys, 'pedsem replay: error')
+    assert not out.with_name('out.failed').exists()   # refused before anything played: nothing collected
+
+
+def test_out_that_is_not_a_pedsem_output_is_refused_before_anything_plays(small_dataset, tmp_path, capsys):
+    users = tmp_path / 'my_documents'
+    users.mkdir()
+    (users / 'thesis.tex').write_text('years of work')
+    err = _fails_cleanly(['replay', str(small_dataset / 'bag'), '--out', str(users), '--quiet'],
+                         tmp_path / 'nothing', capsys, 'is not a pedsem output')
+    assert err.count('\n') == 1
+    assert sorted(p.name for p in users.iterdir()) == ['thesis.tex']
+    assert (users / 'thesis.tex').read_text() == 'years of work'
+    a_file = tmp_path / 'notes.txt'
+    a_file.write_text('keep me')
+    _fails_cleanly(['replay', str(small_dataset / 'bag'), '--out', str(a_file), '--quiet'], tmp_path / 'nothing',
+                   capsys, 'is not a directory')
+    assert a_file.read_text() == 'keep me'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['my_documents', 'notes.txt']
+
+
+def test_a_previous_output_and_an_empty_directory_are_replaced(small_dataset, tmp_path, capfd):
+    out = tmp_path / 'out'
+    out.mkdir()    # empty: used
+    assert pedsem(['replay', str(small_dataset / 'bag'), '--out', str(out), '--quiet']) == 0
+    assert (out / '.pedsem-output').is_file() and json.loads((out / 'report.json').read_text())['status'] == 'complete'
+    first = (out / 'path.pgm').read_bytes()
+    assert pedsem(['replay', str(small_dataset / 'bag'), '--out', str(out), '--quiet']) == 0   # ours: replaced
+    assert (out / 'path.pgm').read_bytes() == first
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['out']
 
 
 def test_corrupt_bag_is_a_clear_error(small_dataset, tmp_path, capsys):
@@ -358,3 +396,27 @@ def test_undecodable_message_in_a_sound_bag_is_counted_and_skipped(small_dataset
     report = _report(out)
     assert report['rejected_inputs'] == {'activity_learner_node': {'undecodable': 1}}
     assert 0 < report['counts']['tracks_total'] < _report_counts_from_bag(small_dataset) + 1
+
+
+def test_a_run_that_fails_after_playing_keeps_what_it_collected(small_dataset, tmp_path):
+    """Road links that give the mapper nothing to work with: the run fails after the whole
+    replay and the learning; the recorded bag and a report marked failed are kept."""
+    from pedsem_ros.replay.session import ReplayOptions, ReplaySession, ReplayStall
+    links = tmp_path / 'no_links.yaml'
+    links.write_text('frame_id: map\nlinks: []\n')
+    out = tmp_path / 'out'
+    session = ReplaySession(ReplayOptions(bags=[small_dataset / 'bag'], out=out, road_links=links,
+                                          stall_timeout=3.0, progress=False), log=lambda text: None)
+    with pytest.raises(ReplayStall):
+        session.run()
+    assert not out.exists() and not out.with_name('out.partial').exists()
+    report = _failed_report(out)
+    assert report['phase'] == 'learn_and_map' and report['error'].startswith('ReplayStall')
+    assert report['simulated_seconds_replayed'] > 800.0            # the 15 minutes were replayed
+    assert 'bag/metadata.yaml' in report['outputs']
+    with BagReader(out.with_name('out.failed') / 'bag') as bag:    # closed, and readable
+        assert sum(1 for _ in bag.messages()) > 0
+    # a second failure replaces the first failed output (it is ours), and refuses nothing else
+    with pytest.raises(ReplayStall):
+        ReplaySession(session.options, log=lambda text: None).run()
+    assert _failed_report(out)['phase'] == 'learn_and_map'

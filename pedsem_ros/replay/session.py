@@ -7,12 +7,17 @@ every input message reliably, pacing by quiescence (:mod:`pedsem_ros.replay.engi
 bags are played one after another, as separate drives: between two drives the perception
 nodes are flushed and reset, and the learner keeps everything. At the end the aggregator
 completes the tracks still open, the learner learns once on every track, the mapper maps,
-and the outputs are written to a temporary directory, which is moved into place only when
-complete.
+and the outputs are written to ``<out>.partial``, which is moved into place only when complete.
+
+Nothing of the user's is ever deleted: before anything plays, an ``--out`` (or its ``.partial``
+or ``.failed`` sibling) that exists and is a file, or a non-empty directory without the
+:data:`OUTPUT_MARKER` every output carries, is refused. A run that fails keeps what it
+collected (the track store, the recorded bag, a report marked failed) in ``<out>.failed``.
 """
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import shutil
 import sys
@@ -41,11 +46,15 @@ from .player import BagPlayerNode
 from .recorder import RecorderNode
 from .report import ground_truth_frame
 
-__all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall', 'REPLAY_DOMAINS']
+__all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall', 'REPLAY_DOMAINS',
+           'OUTPUT_MARKER', 'check_replaceable']
 
 #: DDS domain ids a replay picks from by default (the highest ones Fast DDS allows on one host).
 REPLAY_DOMAINS = range(201, 233)
 
+#: The file that marks a directory as a pedsem replay output, which a later replay may replace.
+OUTPUT_MARKER = '.pedsem-output'
+MARKER_TEXT = 'written by pedsem replay: a later replay with the same --out may replace this directory\n'
 #: Bag messages published at most before the player waits for the graph to process them
 #: (:class:`~pedsem_ros.replay.engine.OrderedBatch`: each node still gets its inputs in bag
 #: order). One wait for several messages saves a call into the executor per message. Far below
@@ -213,13 +222,17 @@ class ReplaySession:
         files = self._resolve_files()
         out = Path(o.out)
         work = out.with_name(out.name + '.partial')
+        failed = out.with_name(out.name + '.failed')
+        for path in (out, work, failed):   # before anything plays: nothing of the user's is replaced
+            check_replaceable(path)
         if work.exists():
-            shutil.rmtree(work)
+            shutil.rmtree(work)            # what a killed replay left (checked: it holds the marker)
         work.mkdir(parents=True)
+        (work / OUTPUT_MARKER).write_text(MARKER_TEXT)
         try:
             return self._run_in(work, out, files, mode, started)
-        except BaseException:
-            shutil.rmtree(work, ignore_errors=True)  # never leave a half-written output behind
+        except BaseException as err:
+            self._keep_failed(work, failed, err)
             raise
 
     def _run_in(self, work: Path, out: Path, files: dict[str, Path | None], mode: str, started: float) -> dict[str, Any]:
@@ -295,7 +308,7 @@ class ReplaySession:
         finally:
             if executor is not None:
                 executor.shutdown()
-            for node in nodes:
+            for node in everyone or nodes:   # the recorder too: a failed run's bag is closed, readable
                 node.on_shutdown()
             for node in everyone or nodes:
                 node.destroy_node()
@@ -303,6 +316,30 @@ class ReplaySession:
         _move_into_place(work, out)
         self.phase = 'done'
         return report
+
+    def _keep_failed(self, work: Path, failed: Path, err: BaseException) -> None:
+        """Keep what a failed run collected (the track store, the bag, a report marked failed)
+        in ``failed``, which replaces an older failed output."""
+        report = {
+            'status': 'failed', 'error': f'{type(err).__name__}: {" ".join(str(err).split())}',
+            'phase': self.phase, 'bags': [str(p.path) for p in self.plans],
+            'simulated_seconds_replayed': self.replayed_sim_s, 'timings': dict(self.timings),
+            # by the nodes' default names: the nodes are destroyed by now
+            'rejected_inputs': {type(n).NODE_NAME: dict(n.error_counts) for n in getattr(self, 'roles', {}).values()
+                                if n.error_counts},
+            'outputs': sorted(str(p.relative_to(work)) for p in work.rglob('*') if p.is_file()),
+        }
+        try:
+            (work / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
+            (work / 'report.md').write_text(f"# pedsem replay report: FAILED\n\n- {report['error']}\n"
+                                            f"- in phase {self.phase}, after {self.replayed_sim_s:.1f} s of data\n")
+            if failed.exists():
+                shutil.rmtree(failed)   # an older failed output (checked: it holds the marker)
+            os.replace(work, failed)
+        except OSError as move_err:
+            self.log(f'pedsem replay: what was collected stays in {work} ({move_err})')
+            return
+        self.log(f'pedsem replay: the run failed; what it collected (tracks, bag, report) is kept in {failed}')
 
     def _show_progress(self) -> bool:
         return sys.stderr.isatty() if self.options.progress is None else bool(self.options.progress)
@@ -502,9 +539,22 @@ class ReplaySession:
     def _report(self, result: dict[str, Any], nodes: list[PedsemNode], mode: str, files: dict[str, Path | None],
                 work: Path, sim_seconds: float) -> dict[str, Any]:
         from .report import build_report, write_report
-        report = build_report(self, result, nodes, mode, files, work, sim_seconds)
+        report = {'status': 'complete', **build_report(self, result, nodes, mode, files, work, sim_seconds)}
         write_report(report, work)
         return report
+
+
+def check_replaceable(path: Path) -> None:
+    """Refuse a path that a replay would replace but that is not a pedsem output: an existing
+    file, or a directory that is neither empty nor marked with :data:`OUTPUT_MARKER`."""
+    if not path.exists() and not path.is_symlink():
+        return
+    if not path.is_dir() or path.is_symlink():
+        raise ReplayInputError(f'{path} exists and is not a directory: give --out a new directory')
+    if (path / OUTPUT_MARKER).is_file() or not any(path.iterdir()):
+        return
+    raise ReplayInputError(f'{path} exists and is not a pedsem output (no {OUTPUT_MARKER} in it): give --out a '
+                           'new or empty directory, or a previous output to replace; nothing was changed')
 
 
 def _latched_topics(nodes: Iterable[PedsemNode]) -> set[str]:
