@@ -15,11 +15,13 @@ from pathlib import Path
 from typing import Sequence
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from .nodes.base import PedsemNode
 from .nodes.compose import NodeGraph
+from .nodes.param_file import ParamFileError, check_params_file
 from .nodes.shutdown import StopSignal, spin_until_stopped
 
 __all__ = ['LiveError', 'NODES', 'run_live', 'node_class']
@@ -53,8 +55,10 @@ def run_live(params_file: Path | None = None, node_names: Sequence[str] | None =
     classes = [node_class(n) for n in (node_names or list(NODES))]
     args = ['pedsem']
     if params_file is not None:
-        if not Path(params_file).exists():
-            raise LiveError(f'parameter file {params_file} does not exist')
+        try:
+            check_params_file(Path(params_file), [node_class(n) for n in NODES])  # any node's section
+        except ParamFileError as err:
+            raise LiveError(str(err)) from err
         args += ['--ros-args', '--params-file', str(params_file)]
     extra = [a for a in ros_args if a != '--']
     if extra:
@@ -67,8 +71,8 @@ def run_live(params_file: Path | None = None, node_names: Sequence[str] | None =
         with StopSignal() as stop:
             try:
                 graph = NodeGraph(classes, num_threads=threads)
-            except (ValueError, RuntimeError) as err:
-                raise LiveError(f'cannot start the nodes: {err}') from err
+            except (ValueError, RuntimeError, ParameterException) as err:
+                raise LiveError(f'cannot start the nodes: {" ".join(str(err).split())}') from err
             logger = graph.nodes[0].get_logger()
             logger.info(f'pedsem live: running {", ".join(n.get_name() for n in graph.nodes)}')
             try:

@@ -42,6 +42,7 @@ from typing import Any, Callable, ClassVar, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -148,7 +149,6 @@ def config_path(config_name: str) -> Path:
     if share is not None and (share / 'config' / f'{config_name}.yaml').exists():
         return share / 'config' / f'{config_name}.yaml'
     return Path(__file__).resolve().parents[2] / 'config' / f'{config_name}.yaml'
-
 
 
 def _reader(msg_type: Any, *, view: bool, raw: bool) -> Callable[[bytes], Any]:
@@ -440,8 +440,8 @@ def run_node(node_cls: type[PedsemNode], args: list[str] | None = None, multithr
         with StopSignal() as stop:
             try:
                 node = node_cls()
-            except ValueError as err:  # invalid parameters at start-up
-                print(f'{node_cls.__name__}: {err}', file=sys.stderr)
+            except (ValueError, ParameterException) as err:  # invalid parameters at start-up
+                print(f'{node_cls.NODE_NAME}: error: {_one_line(err)}', file=sys.stderr)
                 return 1
             executor = MultiThreadedExecutor() if multithreaded else SingleThreadedExecutor()
             executor.add_node(node)

@@ -28,6 +28,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 import rclpy
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, SingleThreadedExecutor
 import rclpy.logging
 from rclpy.logging import LoggingSeverity
@@ -40,6 +41,7 @@ from ..bag import BagError, BagReader, message_class
 from ..conversions.cdr import CdrError, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
 from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode, latched_map
+from ..nodes.param_file import ParamFileError, check_params_file
 from .engine import OrderedBatch, Quiescence, ReplayStall
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .player import BagPlayerNode
@@ -219,6 +221,12 @@ class ReplaySession:
         started = time.monotonic()
         self.plans = plan_bags(o.bags, o.remap, o.mode)
         mode = self.plans[0].mode
+        if o.params_file is not None:
+            from ..live import node_class
+            try:
+                check_params_file(Path(o.params_file), [node_class(role) for role in self._roles('sensors')])
+            except ParamFileError as err:
+                raise ReplayInputError(str(err)) from err
         files = self._resolve_files()
         out = Path(o.out)
         work = out.with_name(out.name + '.partial')
@@ -259,8 +267,8 @@ class ReplaySession:
                     node = cls(context=context, reliable_inputs=True, cli_args=cli_args,
                                parameter_overrides=self._overrides(role, cls, work, files),
                                start_parameter_services=False)
-                except (ValueError, TypeError) as err:  # an invalid parameter or an unreadable model/prior
-                    raise ReplayInputError(str(err)) from err
+                except (ValueError, TypeError, ParameterException) as err:  # a parameter, an unreadable model/prior
+                    raise ReplayInputError(' '.join(str(err).split())) from err
                 nodes.append(node)
                 self.roles[role] = node
             for node in nodes[1:]:
