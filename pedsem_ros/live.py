@@ -10,19 +10,12 @@ mapper saves its latest maps. Then every node is destroyed.
 from __future__ import annotations
 
 import importlib
-import sys
 from pathlib import Path
 from typing import Sequence
 
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.signals import SignalHandlerOptions
-
 from .nodes.base import PedsemNode
-from .nodes.compose import NodeGraph
+from .nodes.compose import GraphStartError, NodeGraph, run_graph
 from .nodes.param_file import ParamFileError, check_params_file
-from .nodes.shutdown import StopSignal, spin_until_stopped
 
 __all__ = ['LiveError', 'NODES', 'run_live', 'node_class']
 
@@ -63,33 +56,11 @@ def run_live(params_file: Path | None = None, node_names: Sequence[str] | None =
     extra = [a for a in ros_args if a != '--']
     if extra:
         args += (['--ros-args'] if extra[0] != '--ros-args' else []) + extra
-    # No rclpy signal handlers: they would shut the context down before the nodes flush.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    graph: NodeGraph | None = None
-    status = 0
+
+    def started(graph: NodeGraph) -> None:
+        graph.nodes[0].get_logger().info(f'pedsem live: running {", ".join(n.get_name() for n in graph.nodes)}')
+
     try:
-        with StopSignal() as stop:
-            try:
-                graph = NodeGraph(classes, num_threads=threads)
-            except (ValueError, RuntimeError, ParameterException) as err:
-                raise LiveError(f'cannot start the nodes: {" ".join(str(err).split())}') from err
-            logger = graph.nodes[0].get_logger()
-            logger.info(f'pedsem live: running {", ".join(n.get_name() for n in graph.nodes)}')
-            try:
-                spin_until_stopped(graph.executor, stop.event)
-            except ExternalShutdownException:
-                pass
-            if stop.received:
-                logger.info(f'pedsem live: {stop.received}: flushing every node in pipeline order')
-            problems, graph = graph.shutdown(), None
-            if problems:
-                status = 1
-                print(f'pedsem live: shut down with {len(problems)} problem(s): ' + '; '.join(problems),
-                      file=sys.stderr)
-    except KeyboardInterrupt:  # a second Ctrl-C while flushing
-        status = 130
-    finally:
-        if graph is not None:
-            graph.destroy()
-        rclpy.try_shutdown()
-    return status
+        return run_graph(classes, args, num_threads=threads, started=started)
+    except GraphStartError as err:
+        raise LiveError(f'cannot start the nodes: {err}') from err

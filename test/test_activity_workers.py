@@ -1,11 +1,12 @@
 """GP fits and predictions in worker processes: the same result as threads, a fallback, a prompt stop."""
+import os
+import select
+import signal
 import subprocess
 import sys
 import textwrap
 import threading
-import time
 import warnings
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from pedsem_ros.activity import activity_model, workers
 from pedsem_ros.activity.activity_model import (ACTIVITY_LAYERS, GP_TARGETS, ActivityModel, ActivityModelError,
                                                LearningStopped)
 from pedsem_ros.core.grid import GridGeometry
+from pedsem_ros.core.processes import HelperLost
 
 from test_activity_model import corridor_tracks
 
@@ -63,29 +65,33 @@ def test_chained_jobs_start_as_soon_as_their_first_step_is_done():
     from concurrent.futures import ThreadPoolExecutor
 
     log = []
+    others_chained = threading.Event()   # set once 'fast' and 'mid' have had their second step
 
-    def first(name, seconds):
-        time.sleep(seconds)
+    def first(name, slow):
+        if slow:   # ends only once the others went on (or, for a chaining that waits for it, at the timeout)
+            others_chained.wait(timeout=30.0)
         log.append(('first', name))
         return name
 
     def second(name, suffix):
         log.append(('second', name))
+        if {('second', 'fast'), ('second', 'mid')} <= set(log):
+            others_chained.set()
         return name + suffix
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        pairs = activity_model._chained(pool.submit, first, [('slow', 1.0), ('fast', 0.0), ('mid', 0.1)],
+        pairs = activity_model._chained(pool.submit, first, [('slow', True), ('fast', False), ('mid', False)],
                                         (second, ('!',)))
     assert pairs == [('slow', 'slow!'), ('fast', 'fast!'), ('mid', 'mid!')]
     assert log.index(('second', 'fast')) < log.index(('first', 'slow'))
     assert log.index(('second', 'mid')) < log.index(('first', 'slow'))
     with ThreadPoolExecutor(max_workers=1) as pool:
-        assert activity_model._chained(pool.submit, first, [('a', 0.0), ('b', 0.0)], None) == ['a', 'b']
+        assert activity_model._chained(pool.submit, first, [('a', False), ('b', False)], None) == ['a', 'b']
 
 
 def test_a_broken_pool_falls_back_to_threads(by_threads, monkeypatch):
     def dead_pool(*args):
-        raise BrokenProcessPool('a worker was killed')
+        raise HelperLost('a worker was killed')
 
     monkeypatch.setattr(activity_model, 'submit', dead_pool)
     with pytest.warns(RuntimeWarning, match='learning in threads instead'):
@@ -101,18 +107,21 @@ def test_unknown_backend_is_refused():
         ActivityModel(backend='gpu').fit(corridor_tracks(seed=4, n_each=2))
 
 
+def block(seconds=None, blas_threads=None):
+    """A stand-in for a fit that does not end by itself (runs in a worker, until it is terminated)."""
+    threading.Event().wait(seconds)
+    return seconds
+
+
 def test_shutdown_ends_a_running_fit_at_once():
-    running = workers.submit(1, time.sleep, 60.0)
     pool = workers.process_pool(1)
-    deadline = time.monotonic() + 30.0
-    while not running.running() and time.monotonic() < deadline:
-        time.sleep(0.01)
-    processes = list(pool._processes.values())
-    assert running.running() and len(processes) == 1
-    started = time.monotonic()
-    workers.shutdown_process_pool()
-    assert time.monotonic() - started < 10.0
-    assert not processes[0].is_alive()
+    assert pool.wait_started(60.0)
+    running = workers.submit(1, block)
+    assert running.running()                # the idle worker took it
+    process = pool.helpers[0].process
+    workers.shutdown_process_pool()         # returns although the job would never end
+    assert process.poll() == -signal.SIGTERM
+    assert isinstance(running.exception(timeout=0), HelperLost)
     # The next user gets a new pool.
     try:
         assert workers.submit(1, sum, [1, 2]).result(timeout=30) == 3
@@ -120,32 +129,45 @@ def test_shutdown_ends_a_running_fit_at_once():
         workers.shutdown_process_pool()
 
 
-def sleep_for(seconds, blas_threads):
-    """A stand-in for a long GP fit (runs in a worker)."""
-    time.sleep(seconds)
-    return seconds
+def test_a_worker_that_dies_fails_its_fit_and_the_next_pool_works():
+    pool = workers.process_pool(1)
+    assert pool.wait_started(60.0)
+    running = workers.submit(1, block)
+    os.kill(pool.pids[0], signal.SIGKILL)
+    assert isinstance(running.exception(timeout=30), HelperLost)
+    with pytest.raises(HelperLost):
+        pool.submit(sum, [1])                # broken: refuses further work ...
+    try:
+        assert workers.submit(1, sum, [1, 2]).result(timeout=30) == 3   # ... and is replaced
+    finally:
+        workers.shutdown_process_pool()
 
 
-def test_shutdown_during_learning_stops_it_without_a_second_try_in_threads():
+def test_shutdown_during_learning_stops_it_without_a_second_try_in_threads(monkeypatch):
     model = ActivityModel(backend='processes', n_jobs=1)
     outcome = {}
+    submitted = threading.Event()
+    real_submit = activity_model.submit
+
+    def submit_and_tell(*args):
+        future = real_submit(*args)
+        submitted.set()
+        return future
+
+    monkeypatch.setattr(activity_model, 'submit', submit_and_tell)
 
     def learn():
         try:
-            outcome['result'] = model._map_gps(sleep_for, [(60.0,), (60.0,)])
+            outcome['result'] = model._map_gps(block, [(None,), (None,)])
         except Exception as err:  # noqa: BLE001 - the test inspects it
             outcome['error'] = err
 
     learner = threading.Thread(target=learn)
     learner.start()
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and 'result' not in outcome and not workers.process_pool(1)._processes:
-        time.sleep(0.01)
-    time.sleep(0.5)   # the worker has taken the first task
-    started = time.monotonic()
+    assert submitted.wait(timeout=60.0)
     workers.shutdown_process_pool()
     learner.join(timeout=30.0)
-    assert not learner.is_alive() and time.monotonic() - started < 10.0
+    assert not learner.is_alive()
     assert isinstance(outcome.get('error'), LearningStopped), outcome
 
 
@@ -176,11 +198,13 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
         import os, sys, time
         sys.path[:0] = {[str(Path(__file__).resolve().parents[1])]!r}
         from pedsem_ros.activity import workers
-        workers.warm_up_process_pool(2).join()
-        print(' '.join(str(p.pid) for p in workers.process_pool(2)._processes.values()), flush=True)
-        time.sleep(120)
+        pool = workers.warm_up_process_pool(2)
+        assert pool.wait_started(60.0)
+        print(' '.join(str(pid) for pid in pool.pids), flush=True)
+        sys.stdin.read()   # until it is killed
     """))
-    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    parent = subprocess.Popen([sys.executable, str(script)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              text=True, cwd=tmp_path)
     try:
         pids = [int(pid) for pid in parent.stdout.readline().split()]
         assert len(pids) == 2
@@ -188,10 +212,21 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     finally:
         parent.kill()
         parent.wait(timeout=30)
-    deadline = time.monotonic() + 20.0
-    while time.monotonic() < deadline and any(process_alive(pid) for pid in pids):
-        time.sleep(0.1)
-    assert not any(process_alive(pid) for pid in pids), 'orphaned GP workers'
+    assert all(wait_for_exit(pid, timeout=20.0) for pid in pids), 'orphaned GP workers'
+
+
+def wait_for_exit(pid, timeout):
+    """Wait (on a pidfd, no polling) until process ``pid`` has ended; False after ``timeout`` s.
+    Works for processes that are not our children (the helpers are the forkserver's)."""
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        return True
+    try:
+        readable, _, _ = select.select([fd], [], [], timeout)
+        return bool(readable) or not process_alive(pid)
+    finally:
+        os.close(fd)
 
 
 def process_alive(pid):

@@ -1,11 +1,11 @@
 """Tests of the durable track store (pedsem_ros.perception.track_store), including a SIGKILL crash."""
+import contextlib
 import os
 import signal
 import sqlite3
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pytest
@@ -84,7 +84,7 @@ def test_bad_arguments_and_foreign_files(tmp_path):
 
 _CHILD = textwrap.dedent('''
     """Aggregator + store pipeline on deterministic input: commit, then 'publish' (print)."""
-    import sys, time
+    import sys
     import numpy as np
     from pedsem_ros.perception.aggregation import TrackAggregator
     from pedsem_ros.perception.track_store import TrackStore, track_digest
@@ -108,7 +108,7 @@ _CHILD = textwrap.dedent('''
         for done in agg.update(t, rows):
             durable, inserted = store.add(done.track, source_id=done.source_id)
             print(durable, done.source_id, track_digest(done.track).hex(), flush=True)
-            time.sleep(0.03)
+            sys.stdin.readline()   # the parent has read the line: it goes on, or kills us here
     print('finished', flush=True)
 ''')
 
@@ -116,7 +116,7 @@ _CHILD = textwrap.dedent('''
 def _run_child(script, path, n_tracks, kill_after=None):
     env = dict(os.environ)
     proc = subprocess.Popen([sys.executable, str(script), str(path), str(n_tracks)],
-                            stdout=subprocess.PIPE, text=True, env=env)
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
     published = []
     try:
         for line in proc.stdout:
@@ -125,10 +125,14 @@ def _run_child(script, path, n_tracks, kill_after=None):
             durable, source, digest = line.split()
             published.append((int(durable), int(source), digest))
             if kill_after is not None and len(published) >= kill_after:
-                os.kill(proc.pid, signal.SIGKILL)
+                os.kill(proc.pid, signal.SIGKILL)   # between two tracks: it waits for our answer
                 break
+            proc.stdin.write('\n')
+            proc.stdin.flush()
     finally:
         proc.stdout.close()
+        with contextlib.suppress(OSError):
+            proc.stdin.close()
         proc.wait(timeout=30)
     return published, proc.returncode
 

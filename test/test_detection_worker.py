@@ -158,30 +158,27 @@ def test_unknown_jobs_are_refused():
 def test_where_no_process_can_start_the_node_detects_in_its_own_process(ros, monkeypatch):
     """A machine that cannot make processes: the helper's jobs are reported lost once, and the
     node goes on in its own process (counted, logged) with the same detections."""
-    import multiprocessing.process
     from rclpy.parameter import Parameter
+
+    from pedsem_ros.core import processes
 
     from pedsem_ros.conversions.cdr import decode_pointcloud2
     from pedsem_ros.conversions.encoding import decode_detections
     from test_detection_node import scan_msg
 
-    def refuse(self):
+    def refuse(name):
         raise OSError('no processes here')
-    monkeypatch.setattr(multiprocessing.process.BaseProcess, 'start', refuse)
+    monkeypatch.setattr(processes, 'start_process', refuse)
     node = DetectorNode(context=ros.context, parameter_overrides=[
         Parameter('use_point_cloud', value=False), Parameter('use_camera', value=False)])
     sent = []
     node.pub_detections.publish = sent.append
     rng = np.random.default_rng(9)
     scan = person_scan(np.array([[2.5, 0.0]]), rng)
-    node._on_scan(scan_msg(scan, 1.0))        # may still go to the helper, before it failed to start
-    for _ in range(100):
-        if not node.uses_worker:
-            break
-        threading.Event().wait(0.05)
+    assert node.wait_for_engine(30.0)         # the start failed, and the node has taken over
     assert not node.uses_worker
     node._on_scan(scan_msg(scan, 2.0))        # detected here, at once
-    assert len(sent) >= 1
+    assert len(sent) == 1
     plain = DetectorNode(context=ros.context, parameter_overrides=[
         Parameter('use_point_cloud', value=False), Parameter('use_camera', value=False),
         Parameter('worker_process', value=False)])
@@ -191,7 +188,7 @@ def test_where_no_process_can_start_the_node_detects_in_its_own_process(ros, mon
     assert decode_detections(decode_pointcloud2(sent[-1])).tobytes() == \
         decode_detections(decode_pointcloud2(expected[0])).tobytes()
     assert len(decode_detections(decode_pointcloud2(expected[0]))) >= 1
-    assert node.error_counts.get('engine_lost', 0) in (0, 1)
+    assert node.error_counts.get('engine_lost', 0) == 0   # nothing was in flight when it failed
     node.destroy_node()
     plain.destroy_node()
 
@@ -222,14 +219,13 @@ def test_the_helper_ends_when_its_parent_is_killed(tmp_path):
     import subprocess
     import sys
     import textwrap
-    import time
     from pathlib import Path
 
-    from test_activity_workers import process_alive
+    from test_activity_workers import process_alive, wait_for_exit
 
     script = tmp_path / 'parent.py'
     script.write_text(textwrap.dedent(f"""
-        import sys, time
+        import sys
         sys.path[:0] = {[str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]!r}
         from test_detection_worker import _config
         from pedsem_ros.perception.detection_worker import DetectionWorker
@@ -237,16 +233,14 @@ def test_the_helper_ends_when_its_parent_is_killed(tmp_path):
         worker.submit(('flush',))
         assert worker.wait_idle(60.0)
         print(worker.process.pid, flush=True)
-        time.sleep(120)
+        sys.stdin.read()   # until it is killed
     """))
-    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    parent = subprocess.Popen([sys.executable, str(script)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              text=True, cwd=tmp_path)
     try:
         pid = int(parent.stdout.readline())
         assert process_alive(pid)
     finally:
         parent.kill()
         parent.wait(timeout=30)
-    deadline = time.monotonic() + 20.0
-    while time.monotonic() < deadline and process_alive(pid):
-        time.sleep(0.1)
-    assert not process_alive(pid), 'orphaned detection helper'
+    assert wait_for_exit(pid, timeout=20.0), 'orphaned detection helper'

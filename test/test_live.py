@@ -100,12 +100,13 @@ def test_a_signal_mid_drive_stores_the_open_tracks_and_exits_cleanly(tmp_path, r
     engine in its helper and in the node's process.)"""
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import LaserScan
+    from sensor_msgs.msg import LaserScan, PointCloud2
 
     from pedsem_ros import topics
     from pedsem_ros.bag import BagReader
     from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
     from pedsem_ros.perception.track_store import TrackStore
+    from pedsem_ros.testing import Collector
     store = tmp_path / 'tracks.sqlite'
     params = tmp_path / 'params.yaml'
     params.write_text(yaml.safe_dump({
@@ -124,18 +125,35 @@ def test_a_signal_mid_drive_stores_the_open_tracks_and_exits_cleanly(tmp_path, r
             classes = {topics.SCAN: LaserScan, topics.ODOM: Odometry, topics.LOCALIZATION_POSE: PoseWithCovarianceStamped}
             pubs = {t: node.create_publisher(c, t, STREAM_QOS if c is PoseWithCovarianceStamped else SENSOR_QOS)
                     for t, c in classes.items()}
+            detections = Collector()   # the live detector publishes one message per scan it takes
+            node.create_subscription(PointCloud2, topics.DETECTIONS, detections, STREAM_QOS, raw=True)
             assert ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), timeout=60), \
                 log_path.read_text()
-            ros.spin_for(0.5)   # best-effort readers match the writers a moment after the writers see them
             with BagReader(REPO / 'bags' / 'demo_campus' / 'bag') as bag:
-                start = None
+                stream = []
                 for message in bag.messages(topics=set(classes), raw=True):
-                    start = message.t_ns if start is None else start
-                    if message.t_ns - start > 40e9:   # people are in view and tracked then
+                    if stream and message.t_ns - stream[0][0] > 40e9:   # people are in view and tracked then
                         break
-                    pubs[message.topic].publish(message.msg)
-                    # a few times the sensors' rate: the best-effort queues (5 deep) keep up
-                    ros.spin_for(0.001)
+                    stream.append((message.t_ns, message.topic, message.msg))
+            first_scan = next(data for _, topic, data in stream if topic == topics.SCAN)
+            # A best-effort reader misses what comes before it has matched the writer: the first
+            # scan again until the graph detects in it.
+            for _ in range(100):
+                pubs[topics.SCAN].publish(first_scan)
+                if ros.spin_until(lambda: len(detections) > 0, timeout=0.2):
+                    break
+            assert len(detections) > 0, log_path.read_text()[-3000:]
+            scans = len(detections)
+            for _, topic, data in stream:
+                if data is first_scan:
+                    continue
+                pubs[topic].publish(data)
+                if topic == topics.SCAN:
+                    scans += 1
+                    # flow control on the graph's output: at most 10 scans (0.7 s) ahead of the detector
+                    assert ros.spin_until(lambda: len(detections) >= scans - 10, timeout=30), log_path.read_text()[-3000:]
+                else:
+                    ros.executor.spin_once(timeout_sec=0)
             proc.send_signal(signum)
             assert proc.wait(timeout=60) == 0, log_path.read_text()[-3000:]
         finally:

@@ -260,18 +260,19 @@ def test_closed_inputs_are_counted_and_not_processed(ros):
     assert [m.data for m in got] == ['before']
 
 
-def test_nodes_following_one_clock_read_the_ticks_it_receives(ros):
-    """Replay gives the graph one /clock subscription: the followers' clocks read each tick as
-    soon as the source's subscription takes it, and the followers subscribe to nothing."""
+def test_nodes_sharing_one_clock_read_the_ticks_it_receives(ros):
+    """Replay gives the graph one /clock subscription: every attached node's clock reads each
+    tick as soon as the subscriber's subscription takes it, and the others subscribe to nothing."""
     from rosgraph_msgs.msg import Clock
 
-    sim = [Parameter('use_sim_time', value=True)]
-    source = ros.add(ToyNode(context=ros.context, parameter_overrides=sim))
-    followers = [ros.add(PedsemNode(f'follower_{i}', context=ros.context, parameter_overrides=sim)) for i in range(2)]
+    from pedsem_ros.replay.clock import SharedSimClock
+
+    source = ros.add(ToyNode(context=ros.context))
+    followers = [ros.add(PedsemNode(f'follower_{i}', context=ros.context)) for i in range(2)]
+    clock = SharedSimClock(source)
     for node in followers:
-        assert node.subscribed_topics == ['/clock']
-        node.follow_clock_of(source)
-        node.follow_clock_of(source)   # twice: nothing more happens
+        clock.attach(node)
+        clock.attach(node)   # twice: nothing more happens
     assert source.subscribed_topics == ['/clock'] and all(n.subscribed_topics == [] for n in followers)
     ticker = ros.node('ticker')
     clock_pub = ticker.create_publisher(Clock, '/clock', 10)
@@ -286,17 +287,16 @@ def test_nodes_following_one_clock_read_the_ticks_it_receives(ros):
     assert source.io_snapshot()[0] == {'/clock': 3}
 
 
-def test_following_a_clock_needs_sim_time_and_one_source(ros):
+def test_a_shared_clock_refuses_nodes_with_a_clock_subscription_of_their_own(ros):
+    from pedsem_ros.replay.clock import SharedSimClock
+
     sim = [Parameter('use_sim_time', value=True)]
-    wall = ros.add(PedsemNode('wall', context=ros.context))
-    a, b, c = (ros.add(PedsemNode(name, context=ros.context, parameter_overrides=sim)) for name in 'abc')
+    a, b = (ros.add(PedsemNode(name, context=ros.context)) for name in 'ab')
+    own = ros.add(PedsemNode('own', context=ros.context, parameter_overrides=sim))
     with pytest.raises(ValueError, match='use_sim_time'):
-        wall.follow_clock_of(a)
+        SharedSimClock(own)
+    clock = SharedSimClock(a)
     with pytest.raises(ValueError, match='use_sim_time'):
-        a.follow_clock_of(wall)
-    b.follow_clock_of(a)
-    with pytest.raises(ValueError, match='follows the clock of a'):
-        c.follow_clock_of(b)           # b has no subscription of its own
-    with pytest.raises(ValueError, match='already shares'):
-        a.follow_clock_of(c)           # a drives b's clock
-    assert a.subscribed_topics == ['/clock'] and b.subscribed_topics == [] and c.subscribed_topics == ['/clock']
+        clock.attach(own)
+    clock.attach(b)
+    assert a.subscribed_topics == ['/clock'] and b.subscribed_topics == [] and own.subscribed_topics == ['/clock']

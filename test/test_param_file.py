@@ -57,3 +57,11 @@ def test_a_bad_parameter_file_stops_live_and_replay_with_one_line(tmp_path, capf
     assert 'Traceback' not in err and err.count('\n') == 1, err
     assert 'aggregator_node.min_points: min_points=-3 is below the minimum' in err
     assert not (tmp_path / 'out').exists() and not (tmp_path / 'out.failed').exists()
+
+
+def test_a_node_executable_with_a_bad_parameter_says_so_in_one_line(capfd):
+    from pedsem_ros.nodes.tracker import main
+    assert main(['tracker_node', '--ros-args', '-p', 'max_coast_time:=99.0']) == 1
+    err = capfd.readouterr().err
+    assert err.count('\n') == 1 and 'Traceback' not in err, err
+    assert err.startswith('tracker_node: error:') and 'max_coast_time' in err

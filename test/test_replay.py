@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
@@ -124,15 +124,20 @@ def test_killed_replay_leaves_no_output_and_a_rerun_gives_the_same_maps(track_da
     out = tmp_path / 'out'
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix)
     proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'replay', str(track_dataset / 'bag'),
-                             '--out', str(out), '--quiet', '--domain-id', '62'],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             '--out', str(out), '--progress', '--domain-id', '62'],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     partial = tmp_path / 'out.partial'
-    deadline = time.monotonic() + 120
-    while not (partial / 'bag').exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(3.0)  # midway: nodes running, tracks being replayed or learned
-    assert proc.poll() is None, 'the replay ended before it could be killed'
+    # Midway: the progress line says a third of the messages have been replayed.
+    progress = b''
+    while proc.poll() is None:
+        chunk = os.read(proc.stderr.fileno(), 4096)
+        progress = (progress + chunk)[-4096:]
+        shares = [float(m) for m in re.findall(rb'\[\s*([0-9.]+)%\]', progress)]
+        if not chunk or (shares and shares[-1] >= 33.0):
+            break
+    assert proc.poll() is None and (partial / 'bag').exists(), 'the replay ended before it could be killed'
     os.kill(proc.pid, signal.SIGKILL)
+    proc.stderr.close()
     proc.wait(timeout=30)
     assert not out.exists(), 'a killed replay must not leave an output that looks complete'
     assert pedsem(['replay', str(track_dataset / 'bag'), '--out', str(out), '--quiet', '--domain-id', '63']) == 0

@@ -5,7 +5,6 @@ from __future__ import annotations
 import struct
 
 import pytest
-from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from test_tracking_nodes import det_msg, odom_msg

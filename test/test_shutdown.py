@@ -95,9 +95,9 @@ def test_shutdown_in_the_middle_of_a_drive_stores_every_open_track(ros, tmp_path
     assert aggregator.core.open_track_ids, 'no open track: the test would prove nothing'
     assert (detector.background_pending > 0) if worker_process else (global_frame.core.pending > 0)
     stored_before = aggregator.stored
-    problems = graph.shutdown()
+    report = graph.shutdown()
 
-    assert problems == []
+    assert report.problems == [] and report.undelivered == {}
     assert detector.processed == scans                        # every scan's detections published
     lost_detections = tracker.error_counts['no_odometry']
     assert tracker.processed + lost_detections == detector.processed and lost_detections <= 1
@@ -112,3 +112,29 @@ def test_shutdown_in_the_middle_of_a_drive_stores_every_open_track(ros, tmp_path
         assert len(store) == aggregator.stored
     for node in (detector, tracker, global_frame, aggregator):
         assert node.error_counts['callback_failed'] == 0 and node.error_counts['timer_failed'] == 0
+
+
+def test_messages_the_middleware_never_delivers_do_not_hold_up_the_shutdown(ros):
+    """A message a node published that its subscriber never receives (here: a best-effort writer
+    and a reliable reader never match) is given up after the stall, reported as undelivered, and
+    every node's hook still runs."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from pedsem_ros.nodes.base import PedsemNode
+    from pedsem_ros.nodes.shutdown import STALL, shutdown_in_order
+
+    flushed = []
+
+    class Stage(PedsemNode):
+        def on_shutdown(self) -> None:
+            flushed.append(self.get_name())
+
+    sender, receiver = (ros.add(Stage(name, context=ros.context)) for name in ('sender', 'receiver'))
+    receiver.create_subscription(String, 'words', lambda msg: None,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    publisher = sender.create_publisher(String, 'words', QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    publisher.publish(String(data='never arrives'))
+    report = shutdown_in_order(ros.executor, [sender, receiver], timeout=10 * STALL)
+    assert report.problems == [] and report.undelivered == {'/words': 1}
+    assert flushed == ['sender', 'receiver']

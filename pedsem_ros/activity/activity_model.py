@@ -23,12 +23,12 @@ from __future__ import annotations
 import time
 import warnings
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ThreadPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from ..core.grid import GridGeometry, GridMap
+from ..core.processes import HelperLost
 from ..core.tracks import Track
 from .circular import projected_normal_direction
 from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
@@ -141,7 +141,7 @@ class ActivityModel:
             try:
                 return _chained(lambda fn, *args: submit(jobs, fn, *args, self.blas_threads), function,
                                 per_target, then)
-            except (BrokenProcessPool, CancelledError, OSError) as err:
+            except (HelperLost, CancelledError, OSError) as err:
                 if shutdown_count() != shutdowns:  # stopped on purpose: no second try in threads
                     raise LearningStopped('the GP worker processes were shut down while learning') from err
                 discard_process_pool()  # a worker died, or no process can start here

@@ -6,10 +6,11 @@ lock, so threads of one process run them one at a time. Worker processes run the
 the process: in ``pedsem live`` a learning round no longer competes with the perception callbacks.
 
 One pool of worker processes is shared by every :class:`~pedsem_ros.activity.activity_model.ActivityModel`
-of the process. Its workers start as every helper process of the graph does
-(:mod:`pedsem_ros.core.processes`): from a ``forkserver``, without the parent's ``__main__``
-(:func:`submit` hides it, so any script may run a replay or a learner), ignoring SIGINT, and
-ending by themselves when the parent is killed outright. The parent ends them with
+of the process: :class:`WorkerPool`, a few of the graph's helper processes
+(:class:`pedsem_ros.core.processes.HelperProcess`, the detector's engine runs in one too) with one
+queue of jobs. Each is a fresh interpreter that never imports the parent's ``__main__`` (so any
+script may run a replay or a learner), ignores SIGINT, and ends by itself when the parent is
+killed outright. The parent ends them at once, even in the middle of a fit, with
 :func:`shutdown_process_pool`.
 
 The functions that run in a worker (:func:`fit_gp`, :func:`predict_gp`) are plain functions of
@@ -18,9 +19,11 @@ arrays, so a worker's result is the same as the threads' (the tests check it bit
 from __future__ import annotations
 
 import atexit
+import collections
 import contextlib
+import functools
 import threading
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -34,15 +37,14 @@ try:  # threadpoolctl is a dependency of scikit-learn.
 except ImportError:  # pragma: no cover - scikit-learn always brings it
     threadpool_limits = None
 
-__all__ = ['BACKENDS', 'blas_limit', 'fit_gp', 'predict_gp', 'process_pool', 'submit', 'warm_up_process_pool',
-           'discard_process_pool', 'shutdown_process_pool', 'shutdown_count']
+__all__ = ['BACKENDS', 'blas_limit', 'fit_gp', 'predict_gp', 'WorkerPool', 'process_pool', 'submit',
+           'warm_up_process_pool', 'discard_process_pool', 'shutdown_process_pool', 'shutdown_count']
 
 #: Values of ``ActivityModel(backend=...)`` and of the learner's ``gp_backend`` parameter.
 BACKENDS = ('threads', 'processes')
 
 _lock = threading.RLock()
-_pool: ProcessPoolExecutor | None = None
-_pool_workers = 0
+_pool: 'WorkerPool | None' = None
 _shutdowns = 0
 
 
@@ -67,78 +69,122 @@ def predict_gp(gp: SparseGPRegressor, geometry: GridGeometry,
         return gp.predict_grid(geometry)
 
 
-def process_pool(workers: int) -> ProcessPoolExecutor:
-    """The shared pool of ``workers`` worker processes (made, or remade for another size, on demand).
+def _call(job: tuple) -> Any:
+    """In a worker: ``function(*args)`` for ``job = (function, *args)``."""
+    function, *args = job
+    return function(*args)
 
-    Workers start when work is submitted (use :func:`submit`); :func:`warm_up_process_pool`
-    starts them early.
+
+def _caller() -> Callable[[tuple], Any]:
+    return _call
+
+
+class WorkerPool:
+    """``workers`` helper processes (:class:`~pedsem_ros.core.processes.HelperProcess`) sharing one
+    queue of jobs: an idle worker takes the next job, so a job never waits behind a long one
+    while another worker is free. :meth:`submit` returns a :class:`concurrent.futures.Future`;
+    a worker that dies fails its job and every later one with
+    :class:`~pedsem_ros.core.processes.HelperLost` (the pool is then *broken*).
     """
-    global _pool, _pool_workers
+
+    def __init__(self, workers: int) -> None:
+        self._lock = threading.Lock()
+        self._queue: collections.deque[tuple[Future, tuple]] = collections.deque()
+        self._running: dict[int, Future] = {}   # worker index -> its job's future
+        self.broken: str | None = None
+        self.helpers = [processes.HelperProcess(_caller, (), functools.partial(self._done, i),
+                                                functools.partial(self._lost, i), name=f'GP worker {i}')
+                        for i in range(int(workers))]
+
+    @property
+    def pids(self) -> list[int | None]:
+        """The workers' process ids (None for one not started yet)."""
+        return [helper.pid for helper in self.helpers]
+
+    def wait_started(self, timeout: float) -> bool:
+        """Wait until every worker process has started; False after ``timeout`` s."""
+        return all(helper.wait_started(timeout) for helper in self.helpers)
+
+    def submit(self, function: Callable[..., Any], *args: Any) -> Future:
+        """``function(*args)`` in the next idle worker; ``function`` must be importable."""
+        future: Future = Future()
+        with self._lock:
+            if self.broken is not None:
+                raise processes.HelperLost(self.broken)
+            self._queue.append((future, (function, *args)))
+            self._dispatch()
+        return future
+
+    def _dispatch(self) -> None:
+        """Under the lock: give queued jobs to the idle workers."""
+        for index, helper in enumerate(self.helpers):
+            if not self._queue:
+                return
+            if index in self._running:
+                continue
+            future, job = self._queue.popleft()
+            if future.set_running_or_notify_cancel() and helper.submit(job):
+                self._running[index] = future
+            elif future.running():
+                future.set_exception(processes.HelperLost(f'GP worker {index} has ended'))
+
+    def _done(self, index: int, value: Any, error: BaseException | None) -> None:
+        with self._lock:
+            future = self._running.pop(index)
+            self._dispatch()
+        if error is None:
+            future.set_result(value)
+        else:
+            future.set_exception(error)
+
+    def _lost(self, index: int, count: int, why: str) -> None:
+        with self._lock:
+            self.broken = self.broken or why
+            running = self._running.pop(index, None)
+            queued = [future for future, _ in self._queue if future.set_running_or_notify_cancel()]
+            self._queue.clear()
+        for future in ([running] if running is not None else []) + queued:
+            future.set_exception(processes.HelperLost(why))
+
+    def terminate(self) -> None:
+        """End every worker now, even in the middle of a job (those jobs fail with HelperLost)."""
+        for helper in self.helpers:
+            helper.terminate()
+
+
+def process_pool(workers: int) -> WorkerPool:
+    """The shared pool of ``workers`` worker processes (made, or remade for another size or after a
+    worker died, on demand); its workers start in the background as it is made."""
+    global _pool
     with _lock:
-        if _pool is None or _pool_workers != workers:
-            old = _pool
-            _pool = ProcessPoolExecutor(max_workers=workers, mp_context=processes.context(),
-                                        initializer=processes.start_helper)
-            _pool_workers = workers
+        if _pool is None or len(_pool.helpers) != workers or _pool.broken is not None:
+            old, _pool = _pool, WorkerPool(workers)
             if old is not None:
-                old.shutdown(wait=False, cancel_futures=True)
+                old.terminate()
         return _pool
 
 
 def submit(workers: int, function: Callable[..., Any], *args: Any) -> Future:
-    """``function(*args)`` in the shared pool of ``workers`` processes; a worker starting for it
-    does not run the parent's ``__main__`` again. ``function`` must be importable (not from ``__main__``)."""
-    with _lock:
-        pool = process_pool(workers)
-        with processes.main_module_hidden():
-            return pool.submit(function, *args)
+    """``function(*args)`` in the shared pool of ``workers`` processes. ``function`` must be
+    importable (not from ``__main__``); raises HelperLost when the pool is broken."""
+    return process_pool(workers).submit(function, *args)
 
 
-def _noop() -> None:
-    return None
-
-
-def warm_up_process_pool(workers: int) -> threading.Thread:
-    """Start the forkserver and the workers in a background thread, so that the first fit need not wait.
-
-    Starting the server (it imports numpy, scipy and the GP code) takes about a second, mostly in
-    the server process; the calling thread does not wait for it.
-    """
-    def start() -> None:
-        with contextlib.suppress(Exception):  # a failure shows again, and is handled, at the first fit
-            if processes.context().get_start_method() == 'forkserver':
-                from multiprocessing import forkserver
-                forkserver.ensure_running()  # outside the lock: the server takes a second to start
-            # Submitted together, the no-ops find no idle worker: each starts one.
-            for future in [submit(workers, _noop) for _ in range(workers)]:
-                future.result()
-
-    thread = threading.Thread(target=start, name='gp_pool_warm_up', daemon=True)
-    thread.start()
-    return thread
+def warm_up_process_pool(workers: int) -> WorkerPool:
+    """Start the pool's workers now (in the background: the call does not wait for them), so
+    that the first fit need not wait for the forkserver to import numpy, scipy and the GP code."""
+    return process_pool(workers)
 
 
 def discard_process_pool() -> None:
     """End the shared pool's workers now, even in the middle of a fit; the next :func:`process_pool`
     makes a new pool. For a broken pool (a worker died), and through :func:`shutdown_process_pool`.
-
-    ``ProcessPoolExecutor.shutdown`` would wait for a running fit, which can take minutes on a
-    large collection; the workers are terminated instead (their results are not wanted any more).
-    """
+    A fit it interrupts fails with HelperLost (its result is not wanted any more)."""
     global _pool
     with _lock:
         pool, _pool = _pool, None
-    if pool is None:
-        return
-    # ProcessPoolExecutor has no public way to end its workers before Python 3.14.
-    running = list((getattr(pool, '_processes', None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in running:
-        with contextlib.suppress(Exception):
-            process.terminate()
-    for process in running:
-        with contextlib.suppress(Exception):
-            process.join(timeout=5.0)
+    if pool is not None:
+        pool.terminate()
 
 
 def shutdown_count() -> int:

@@ -38,25 +38,21 @@ import time
 import traceback
 import types
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Collection, Sequence
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
-from rclpy.time_source import CLOCK_TOPIC
 from rclpy.timer import Timer
 
 from ..conversions import cdr
 
-__all__ = ['Param', 'PedsemNode', 'run_node', 'config_path', 'share_directory', 'latched_map']
+__all__ = ['Param', 'PedsemNode', 'CountedPublisher', 'run_node', 'config_path', 'share_directory', 'latched_map',
+           'deliveries']
 
 Validator = Callable[[Any], 'str | None']
 #: History depth of subscriptions under ``reliable_inputs``: replay's bursts stay far below it
@@ -67,6 +63,19 @@ REPLAY_INPUT_DEPTH = 400
 def latched_map(qos: QoSProfile) -> bool:
     """A depth-1 transient-local profile: a map, of which only the latest matters."""
     return qos.durability == DurabilityPolicy.TRANSIENT_LOCAL and qos.depth == 1
+
+
+def deliveries(nodes: Sequence['PedsemNode'], ignore_topics: Collection[str] = ()) -> dict[str, tuple[int, int]]:
+    """``{topic: (deliveries expected, processed)}`` over ``nodes``, for every topic they subscribe
+    to but ``ignore_topics``: each message a node published counts once per subscription."""
+    subscribers = collections.Counter(t for n in nodes for t in n.subscribed_topics if t not in ignore_topics)
+    published: collections.Counter[str] = collections.Counter()
+    processed: collections.Counter[str] = collections.Counter()
+    for node in nodes:
+        inputs, outputs = node.io_snapshot()
+        processed.update(inputs)
+        published.update(outputs)
+    return {t: (published[t] * k, processed[t]) for t, k in subscribers.items()}
 
 
 #: Topics every node has, left out of the message accounting.
@@ -154,7 +163,7 @@ def config_path(config_name: str) -> Path:
 def _reader(msg_type: Any, *, view: bool, raw: bool) -> Callable[[bytes], Any]:
     """``bytes -> what the callback takes``: the bytes, a CDR view, or an rclpy message."""
     if raw:
-        return bytes
+        return lambda data: data
     if view:
         read = cdr.view_reader(msg_type, deserialize_message)
         if read is None:
@@ -176,6 +185,32 @@ def _raised_at(err: BaseException) -> str:
         return 'no traceback'
     last = frames[-1]
     return f'{Path(last.filename).name}:{last.lineno} in {last.name}'
+
+
+class CountedPublisher:
+    """An rclpy ``Publisher`` (:attr:`publisher`) whose :meth:`publish` first tells ``count``
+    the topic: the node's published-message accounting, with no patch of rclpy's object."""
+
+    def __init__(self, publisher: Publisher, count: Callable[[str], None]) -> None:
+        self.publisher = publisher
+        self.topic_name: str = publisher.topic_name
+        self._count = count
+
+    def publish(self, msg: Any) -> None:
+        """Publish a message object or its serialized bytes, counted."""
+        self._count(self.topic_name)
+        self.publisher.publish(msg)
+
+    def get_subscription_count(self) -> int:
+        return self.publisher.get_subscription_count()
+
+    @property
+    def qos_profile(self) -> QoSProfile:
+        return self.publisher.qos_profile
+
+    @property
+    def msg_type(self) -> Any:
+        return self.publisher.msg_type
 
 
 class PedsemNode(Node):
@@ -201,9 +236,6 @@ class PedsemNode(Node):
         #: and of work outside the callbacks: ``background_started()``, ``background_finished()``.
         self.io_listeners: list[Any] = []
         self.subscribed_topics: list[str] = []
-        #: The node whose /clock subscription sets this node's clock (:meth:`follow_clock_of`), or None.
-        self.clock_source: PedsemNode | None = None
-        self._clock_followers = 0
         self._reliable_inputs = bool(reliable_inputs)
         self._inputs_closed = False
         self._background = 0
@@ -246,32 +278,6 @@ class PedsemNode(Node):
 
     def on_parameters_changed(self, names: list[str]) -> None:
         """Hook: called after parameters ``names`` changed at run time."""
-
-    # ---- simulated time ---------------------------------------------------------------------
-    def follow_clock_of(self, source: 'PedsemNode') -> None:
-        """Let ``source``'s ``/clock`` subscription set this node's clock, and drop this node's own.
-
-        For nodes of one process under simulated time (``pedsem replay``): each tick is then
-        delivered to one subscription, not to one per node (in a sensor replay, a third of all
-        callbacks). Both nodes must have ``use_sim_time`` set; this node's clock then reads the
-        same simulated time as ``source``'s, set in the same callback. rclpy has no public
-        handle on a node's time source: this uses ``Node._time_source`` (rclpy Jazzy).
-        """
-        for node in (self, source):
-            if not node.get_parameter('use_sim_time').value:
-                raise ValueError(f'{node.get_name()}: follow_clock_of needs use_sim_time on both nodes')
-        if source.clock_source is not None:
-            raise ValueError(f'{source.get_name()} follows the clock of {source.clock_source.get_name()}: '
-                             'follow that node instead')
-        if source is self or self.clock_source is source:
-            return
-        if self.clock_source is not None or self._clock_followers:
-            raise ValueError(f'{self.get_name()} already shares a clock with other nodes')
-        self._time_source.detach_node()   # destroys its /clock subscription; the clock stays on sim time
-        self.subscribed_topics.remove(self.resolve_topic_name(CLOCK_TOPIC))
-        source._time_source.attach_clock(self.get_clock())
-        self.clock_source = source
-        source._clock_followers += 1
 
     # ---- message accounting -----------------------------------------------------------------
     def create_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
@@ -350,24 +356,20 @@ class PedsemNode(Node):
         is flushed, and nothing new arrives behind it)."""
         self._inputs_closed = True
 
-    def create_publisher(self, msg_type: Any, topic: str, qos_profile: QoSProfile | int,
-                         **kwargs: Any) -> Publisher:
-        """``Node.create_publisher`` that counts published messages per resolved topic."""
+    def create_publisher(self, msg_type: Any, topic: str, qos_profile: QoSProfile | int,  # type: ignore[override]
+                         **kwargs: Any) -> CountedPublisher | Publisher:
+        """``Node.create_publisher``, wrapped in a :class:`CountedPublisher` that counts what it
+        publishes per resolved topic (not for ``/rosout`` and ``/parameter_events``)."""
         publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
-        resolved = publisher.topic_name
-        if resolved in _SYSTEM_TOPICS:
+        if publisher.topic_name in _SYSTEM_TOPICS:
             return publisher
-        publish = publisher.publish
+        return CountedPublisher(publisher, self._count_published)
 
-        def counted_publish(msg: Any) -> None:
-            with self._io_lock:
-                self.output_counts[resolved] += 1
-            for listener in self.io_listeners:
-                listener.published(resolved)
-            publish(msg)
-
-        publisher.publish = counted_publish
-        return publisher
+    def _count_published(self, topic: str) -> None:
+        with self._io_lock:
+            self.output_counts[topic] += 1
+        for listener in self.io_listeners:
+            listener.published(topic)
 
     def background_started(self) -> None:
         """Work of this node goes on outside its callbacks (a helper process); each call is
@@ -427,41 +429,11 @@ def _with_default_params(args: list[str] | None, node_cls: type[PedsemNode]) -> 
 
 
 def run_node(node_cls: type[PedsemNode], args: list[str] | None = None, multithreaded: bool = False) -> int:
-    """Body of a node's ``main()``: init, spin until SIGINT/SIGTERM or shutdown, flush, destroy, shut down.
-
-    rclpy's signal handlers are not installed: a signal stops the spin loop, and the node's
-    ``on_shutdown`` still publishes on a live context (:mod:`pedsem_ros.nodes.shutdown`)."""
-    from .shutdown import StopSignal, shutdown_in_order, spin_until_stopped
-    rclpy.init(args=_with_default_params(args, node_cls), signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    executor = None
-    status = 0
+    """Body of a node's ``main()``: :func:`pedsem_ros.nodes.compose.run_graph` with this one node
+    and its ``config/<node>.yaml`` defaults; bad parameters are one line and exit status 1."""
+    from .compose import GraphStartError, run_graph
     try:
-        with StopSignal() as stop:
-            try:
-                node = node_cls()
-            except (ValueError, ParameterException) as err:  # invalid parameters at start-up
-                print(f'{node_cls.NODE_NAME}: error: {_one_line(err)}', file=sys.stderr)
-                return 1
-            executor = MultiThreadedExecutor() if multithreaded else SingleThreadedExecutor()
-            executor.add_node(node)
-            try:
-                spin_until_stopped(executor, stop.event)
-            except ExternalShutdownException:
-                pass
-            if rclpy.ok():
-                shutdown_in_order(executor, [node])
-            else:  # shut down from outside: what needs no publishing is still flushed
-                try:
-                    node.on_shutdown()
-                except Exception as err:  # noqa: BLE001 - one line, and the node is still destroyed
-                    print(f'{node.get_name()}: on_shutdown failed: {_one_line(err)}', file=sys.stderr)
-    except KeyboardInterrupt:  # a second Ctrl-C: stop flushing
-        status = 130
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+        return run_graph([node_cls], _with_default_params(args, node_cls), multithreaded=multithreaded)
+    except GraphStartError as err:
+        print(f'{node_cls.NODE_NAME}: error: {err}', file=sys.stderr)
+        return 1

@@ -1,18 +1,22 @@
 """Run any set of pedsem_ros nodes in one process on one executor (the composition users know)."""
 from __future__ import annotations
 
+import sys
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import get_default_context
 
 from .base import PedsemNode
-from .shutdown import shutdown_in_order
+from .shutdown import ShutdownReport, StopSignal, shutdown_in_order, spin_until_stopped
 
-__all__ = ['NodeGraph']
+__all__ = ['NodeGraph', 'GraphStartError', 'run_graph']
 
 NodeFactory = Callable[..., Node]
 
@@ -62,23 +66,17 @@ class NodeGraph:
     def spin(self) -> None:
         self.executor.spin()
 
-    def shutdown(self, timeout: float = 30.0) -> list[str]:
+    def shutdown(self, timeout: float = 30.0) -> ShutdownReport:
         """Flush the nodes in pipeline order through the graph (:func:`~.shutdown.shutdown_in_order`),
-        then destroy them and the executor; returns the problems met (empty when nothing was lost)."""
+        then destroy them and the executor; returns what the shutdown met."""
         pedsem_nodes = [n for n in self.nodes if isinstance(n, PedsemNode)]
         context = self.context if self.context is not None else get_default_context()
-        problems: list[str] = []
         try:
-            if context.ok():
-                problems = shutdown_in_order(self.executor, pedsem_nodes, timeout=timeout)
-            else:  # shut down from outside: nothing can be published any more
-                for node in pedsem_nodes:
-                    with node.callback_lock:
-                        node.close_inputs()
-                        node.on_shutdown()
+            # Shut down from outside, nothing can be published any more: each node still flushes
+            # what needs no publishing (the aggregator's store).
+            return shutdown_in_order(self.executor, pedsem_nodes, timeout=timeout, spin=context.ok())
         finally:
             self.destroy()
-        return problems
 
     def destroy(self) -> None:
         executor = getattr(self, 'executor', None)
@@ -98,3 +96,46 @@ class NodeGraph:
         for node in nodes:
             self.nodes.append(node)
             self.executor.add_node(node)
+
+
+class GraphStartError(RuntimeError):
+    """The nodes could not be made (a parameter, a model or a file); the message is one line."""
+
+
+def run_graph(factories: Sequence[NodeFactory], args: list[str], *, multithreaded: bool = True,
+              num_threads: int | None = None, started: Callable[[NodeGraph], None] | None = None) -> int:
+    """Body of ``pedsem live`` and of every node's ``main()``: init rclpy with ``args`` and without
+    its signal handlers, make the nodes, spin until SIGINT/SIGTERM or shutdown, then flush them in
+    pipeline order and destroy them (:mod:`pedsem_ros.nodes.shutdown`). Exit status: 0, 1 when
+    the shutdown lost something (a hook failed, a helper did not finish; printed in one line),
+    130 for a second Ctrl-C during the flush.
+    Raises :class:`GraphStartError` when the nodes cannot be made."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    graph: NodeGraph | None = None
+    status = 0
+    try:
+        with StopSignal() as stop:
+            try:
+                graph = NodeGraph(factories, multithreaded=multithreaded, num_threads=num_threads)
+            except (ValueError, RuntimeError, ParameterException) as err:
+                raise GraphStartError(' '.join(str(err).split()) or type(err).__name__) from err
+            if started is not None:
+                started(graph)
+            try:
+                spin_until_stopped(graph.executor, stop.event)
+            except ExternalShutdownException:
+                pass
+            if stop.received:
+                graph.nodes[0].get_logger().info(f'{stop.received}: flushing every node in pipeline order')
+            report, graph = graph.shutdown(), None
+            if report.problems:
+                status = 1
+                print(f'shut down with {len(report.problems)} problem(s): ' + '; '.join(report.problems),
+                      file=sys.stderr)
+    except KeyboardInterrupt:  # a second Ctrl-C while flushing
+        status = 130
+    finally:
+        if graph is not None:
+            graph.destroy()
+        rclpy.try_shutdown()
+    return status

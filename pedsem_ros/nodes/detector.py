@@ -230,6 +230,12 @@ class DetectorNode(PedsemNode):
         """The engine of this process (with ``worker_process``, its configuration only)."""
         return self._runner.engine
 
+    def wait_for_engine(self, timeout: float) -> bool:
+        """Wait until it is settled where the engine runs: its helper process started, or the
+        node detects in its own process (the helper could not start); False after ``timeout`` s."""
+        worker = self._worker
+        return worker is None or worker.wait_settled(timeout)
+
     @property
     def uses_worker(self) -> bool:
         """Whether the engine runs in a helper process now."""
@@ -289,9 +295,6 @@ class DetectorNode(PedsemNode):
         """A result from the helper process (on its reader thread): nothing it raises may end
         that thread, so a failure is counted (``result_failed``) and logged in one line."""
         try:
-            if not self.context.ok():
-                self.count_error('result_failed', 'a detection result came after ROS shut down: not published')
-                return
             self._handle(result)
         except Exception as err:  # noqa: BLE001 - the reader thread must go on
             self.count_error('result_failed', f'a detection result could not be published: '

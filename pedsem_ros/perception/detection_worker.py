@@ -7,8 +7,8 @@ the checks that need the message itself (frames, stamps, the scan's angles). A
 gives a :class:`JobResult`: the detections it released, the input errors it found (a counter
 reason and a log line), and whether images were in use.
 
-A :class:`DetectionWorker` runs a runner in a helper process (started as every helper of the
-graph is, :mod:`pedsem_ros.core.processes`). Jobs go through a pipe in the order they are
+A :class:`DetectionWorker` runs a runner in a helper process (the graph's one helper mechanism,
+:class:`pedsem_ros.core.processes.HelperProcess`). Jobs go through a pipe in the order they are
 submitted (those waiting together in one message), and results come back in that order, to a
 callback on a reader thread of the parent.
 The engine sees the same jobs in the same order as in-process, so it gives the same detections;
@@ -32,9 +32,6 @@ No rclpy imports (the message conversions it uses import message packages only).
 from __future__ import annotations
 
 import dataclasses
-import queue
-import threading
-import traceback
 import types
 from typing import Any, Callable, Mapping
 
@@ -231,33 +228,21 @@ class DetectionJobRunner:
         return JobResult(released=released)
 
 
-def _serve(conn: Any, config: Mapping[str, Any]) -> None:
-    """The helper process: run the jobs that arrive on ``conn`` and send back their results."""
-    processes.start_helper()
-    try:
-        runner = DetectionJobRunner(config)
-    except Exception as err:  # noqa: BLE001 - whatever stops the engine is reported to the parent
-        conn.send(f'the detection engine could not start: {type(err).__name__}: {err}')
-        return
-    while True:
+def _engine_handler(config: Mapping[str, Any]) -> Callable[[tuple], JobResult]:
+    """In the helper process: the runner's :meth:`~DetectionJobRunner.run`, where a failing job
+    becomes a result with an ``engine_error`` (it must not end the engine)."""
+    runner = DetectionJobRunner(config)
+
+    def run(job: tuple) -> JobResult:
         try:
-            jobs = conn.recv()
-        except (EOFError, OSError):
-            return  # the parent is gone
-        if jobs is None:
-            return
-        results = []
-        for job in jobs:
-            try:
-                results.append(runner.run(job))
-            except Exception as err:  # noqa: BLE001 - a failing job must not end the engine
-                results.append(JobResult(errors=[('engine_error',
-                                                  f'detection job {job[0]!r} failed: {type(err).__name__}: {err}')]))
-        conn.send(results)
+            return runner.run(job)
+        except Exception as err:  # noqa: BLE001 - reported as an input error of this job
+            return JobResult(errors=[('engine_error', f'detection job {job[0]!r} failed: {type(err).__name__}: {err}')])
+    return run
 
 
-class DetectionWorker:
-    """A :class:`DetectionJobRunner` in a helper process.
+class DetectionWorker(processes.HelperProcess):
+    """A :class:`DetectionJobRunner` in a helper process (:class:`~pedsem_ros.core.processes.HelperProcess`).
 
     ``on_result(result)`` is called for every job, in submission order, on a reader thread.
     When the helper ends unexpectedly, ``on_lost(count, why)`` is called once (on that thread)
@@ -269,141 +254,5 @@ class DetectionWorker:
 
     def __init__(self, config: Mapping[str, Any], on_result: Callable[[JobResult], None],
                  on_lost: Callable[[int, str], None]) -> None:
-        self._on_result = on_result
-        self._on_lost = on_lost
-        ctx = processes.context()
-        self._conn, self._child_conn = ctx.Pipe(duplex=True)
-        self.process = ctx.Process(target=_serve, args=(self._child_conn, dict(config)),
-                                   name='pedsem_detection_engine', daemon=True)
-        self._failure: str | None = None   # why the sender thread gave up (the reader reports it)
-        self._state = threading.Condition()
-        self._submitted = 0
-        self._finished = 0
-        self._alive = True
-        self._closing = False
-        # The sender thread starts the helper (the forkserver may take a second to start; jobs
-        # submitted meanwhile wait in the outbox), then pickles and writes the jobs: a large
-        # cloud fills the pipe, and the write then waits until the helper reads it, which the
-        # caller must not.
-        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
-        self._sender = threading.Thread(target=self._send, name='detection_engine_jobs', daemon=True)
-        self._reader = threading.Thread(target=self._read, name='detection_engine_results', daemon=True)
-        self._sender.start()
-        self._reader.start()
-
-    @property
-    def alive(self) -> bool:
-        """Whether the helper takes jobs."""
-        return self._alive
-
-    @property
-    def in_flight(self) -> int:
-        """Jobs submitted whose results have not been handled yet."""
-        with self._state:
-            return self._submitted - self._finished
-
-    def submit(self, job: tuple) -> bool:
-        """Queue one job for the helper; False if the helper has ended (the job is not taken)."""
-        with self._state:
-            if not self._alive or self._closing:
-                return False
-            self._submitted += 1
-        self._outbox.put(job)
-        return True
-
-    def _start(self) -> bool:
-        """Start the helper (on the sender thread); if it cannot start, the reader reports why."""
-        try:
-            with processes.main_module_hidden():
-                self.process.start()
-        except Exception as err:  # noqa: BLE001 - no process can start here: every job is lost
-            self._failure = f'the detection engine process could not start: {type(err).__name__}: {err}'
-            return False
-        finally:
-            self._child_conn.close()  # the helper holds its end now; without a helper the reader sees EOF
-        return True
-
-    def _send(self) -> None:
-        if not self._start():
-            return
-        while True:
-            # Every job waiting goes in one write, and their results come back in one: the two
-            # threads here wake (and take the interpreter lock) once per batch, not per job.
-            jobs = [self._outbox.get()]
-            while jobs[-1] is not None and len(jobs) < self.MAX_BATCH:
-                try:
-                    jobs.append(self._outbox.get_nowait())
-                except queue.Empty:
-                    break
-            closing = jobs[-1] is None
-            if closing:
-                jobs.pop()
-            try:
-                if jobs:
-                    self._conn.send(jobs)
-                if closing:
-                    self._conn.send(None)
-            except (OSError, ValueError):
-                return  # the helper is gone: the reader counts what is lost
-            except Exception as err:  # noqa: BLE001 - a job that cannot be sent (pickled)
-                # Without this thread no job reaches the helper: end it, so that the reader
-                # reports every job in flight lost and the node detects in its own process.
-                self._failure = f'jobs could not be sent to the detection engine: {type(err).__name__}: {err}'
-                self.process.kill()
-                return
-            if closing:
-                return
-
-    def wait_idle(self, timeout: float) -> bool:
-        """Wait until every submitted job's result has been handled; False after ``timeout`` s."""
-        with self._state:
-            return self._state.wait_for(lambda: self._finished >= self._submitted, timeout=timeout)
-
-    def _read(self) -> None:
-        why = 'the detection engine process ended'
-        while True:
-            try:
-                results = self._conn.recv()
-            except (EOFError, OSError):
-                break
-            if not isinstance(results, list):
-                why = str(results)
-                break
-            for result in results:
-                try:
-                    self._on_result(result)
-                except Exception:  # noqa: BLE001 - the reader must go on; the callback's error is shown
-                    traceback.print_exc()
-                finally:
-                    with self._state:
-                        self._finished += 1
-            with self._state:
-                self._state.notify_all()
-        with self._state:
-            self._alive = False
-            lost = self._submitted - self._finished
-            self._finished = self._submitted
-            self._state.notify_all()
-        if self._closing:
-            return
-        if self._failure is not None:
-            why = self._failure
-        else:
-            self.process.join(1.0)
-            if self.process.exitcode is not None:
-                why = f'{why} (exit code {self.process.exitcode})'
-        self._on_lost(lost, why)
-
-    def close(self, timeout: float = 5.0) -> None:
-        """End the helper (after the jobs already submitted) and the two threads."""
-        with self._state:
-            self._closing = True
-        self._outbox.put(None)
-        self._sender.join(timeout)
-        if self.process.pid is not None:  # started
-            self.process.join(timeout)
-            if self.process.is_alive():
-                self.process.terminate()
-                self.process.join(timeout)
-        self._reader.join(timeout)
-        self._conn.close()
+        super().__init__(_engine_handler, (dict(config),), lambda result, error: on_result(result), on_lost,
+                         name='detection engine', max_batch=self.MAX_BATCH)

@@ -38,7 +38,7 @@ from typing import Callable, Iterable
 from rclpy.executors import Executor
 from rclpy.task import Future
 
-from ..nodes.base import PedsemNode
+from ..nodes.base import PedsemNode, deliveries
 
 __all__ = ['ReplayStall', 'Quiescence', 'OrderedBatch']
 
@@ -144,17 +144,7 @@ class Quiescence:
 
     def _counts(self) -> dict[str, tuple[int, int]]:
         """``{topic: (expected, processed)}`` from the nodes' counters."""
-        inputs: dict[str, int] = dict.fromkeys(self._subscribers, 0)
-        outputs: dict[str, int] = dict.fromkeys(self._subscribers, 0)
-        for node in self.nodes:
-            node_inputs, node_outputs = node.io_snapshot()
-            for topic, count in node_inputs.items():
-                if topic in inputs:
-                    inputs[topic] += count
-            for topic, count in node_outputs.items():
-                if topic in outputs:
-                    outputs[topic] += count
-        return {t: (outputs[t] * k, inputs[t]) for t, k in self._subscribers.items()}
+        return deliveries(self.nodes, self.ignore_topics)
 
     def missing(self) -> dict[str, tuple[int, int]]:
         """``{topic: (expected, processed)}`` for every topic that still has messages in flight."""

@@ -1,8 +1,8 @@
 """One replay: bags in, a semantic map out, through the real node graph under simulated time.
 
 The session builds the same node classes that run live, in one process and one context,
-with ``use_sim_time`` set. It drives a ``/clock`` from the bags' receive times (one subscription,
-of the first node, sets every node's clock: :meth:`PedsemNode.follow_clock_of`) and publishes
+under simulated time. It drives a ``/clock`` from the bags' receive times (one subscription, of
+the first node, sets every node's clock: :class:`~pedsem_ros.replay.clock.SharedSimClock`) and publishes
 every input message reliably, pacing by quiescence (:mod:`pedsem_ros.replay.engine`). Several
 bags are played one after another, as separate drives: between two drives the perception
 nodes are flushed and reset, and the learner keeps everything. At the end the aggregator
@@ -42,6 +42,7 @@ from ..conversions.cdr import CdrError, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
 from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode, latched_map
 from ..nodes.param_file import ParamFileError, check_params_file
+from .clock import SharedSimClock
 from .engine import OrderedBatch, Quiescence, ReplayStall
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .player import BagPlayerNode
@@ -208,7 +209,7 @@ class ReplaySession:
             # The helper may fall behind by up to HELPER_LEAD messages and one batch more.
             mine['engine_backlog'] = HELPER_LEAD + PLAY_BATCH
         declared = {p.name for p in cls.PARAMETERS}
-        values: dict[str, Any] = {'use_sim_time': True}
+        values: dict[str, Any] = {}   # simulated time: SharedSimClock, not use_sim_time
         for name, value in mine.items():
             if name not in declared:
                 raise ReplayStall(f'{cls.__name__} has no parameter {name!r}, which replay sets')
@@ -271,10 +272,11 @@ class ReplaySession:
                     raise ReplayInputError(' '.join(str(err).split())) from err
                 nodes.append(node)
                 self.roles[role] = node
+            # One /clock subscription sets every node's clock: a tick is one delivery, not one
+            # per node (a third of a sensor replay's callbacks were ticks).
+            clock = SharedSimClock(nodes[0])
             for node in nodes[1:]:
-                # One /clock subscription sets every node's clock: a tick is one delivery, not
-                # one per node (a third of a sensor replay's callbacks were ticks).
-                node.follow_clock_of(nodes[0])
+                clock.attach(node)
             graph_topics = sorted({t for plan in self.plans for t in plan.types.items()})
             # The player makes simulated time and the recorder stamps with it: neither listens to
             # /clock (each listener costs a delivery per tick); the graph's first node does.
