@@ -1,6 +1,7 @@
 """Replay rate against real time: the bundled sensor drive (whole chain) and a 10-hour track collection.
 
     .venv/bin/python bench/bench_replay.py [--skip-sensors] [--skip-tracks] [--work DIR]
+    .venv/bin/python bench/bench_replay.py --baseline DIR [--pairs N]   # side by side with another checkout
 
 Targets (issue 7): the full sensor chain at least 10x real time; the 10-hour collection mapped
 (learner + mapper, from the bag to the written output) in under 2 minutes. Each replay is a
@@ -11,12 +12,18 @@ vehicle). Side by side, the full chain is also replayed strictly serially (``ser
 ``pedsem replay --serial``: the detector's engine in the node's own process and a wait after
 every message, as before the helper process); the ratio of the two is printed. Every
 figure comes from the sessions' own timers (report.json).
+
+With ``--baseline DIR`` (a checkout of another commit, e.g. ``git worktree add /tmp/base REV``)
+only the full sensor chain is replayed, by ``pedsem replay`` in a new process of each tree,
+alternately, ``--pairs`` times: the two codes in the same minutes of this machine.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -39,6 +46,30 @@ def replay(bag: Path, out: Path, **kwargs) -> dict:
     return ReplaySession(options, log=lambda text: None).run()
 
 
+def replay_in_process_of(tree: Path, bag: Path, out: Path) -> dict:
+    """``pedsem replay`` of ``bag`` by the code of ``tree``, in a new process; its report."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    subprocess.run([sys.executable, '-m', 'pedsem_ros.cli.main', 'replay', str(bag), '--out', str(out), '--quiet'],
+                   env=env, check=True, cwd=tree, stdout=subprocess.DEVNULL)
+    return json.loads((out / 'report.json').read_text())
+
+
+def side_by_side(baseline: Path, pairs: int, work: Path) -> int:
+    bag = ROOT / 'bags' / 'demo_campus' / 'bag'
+    rows = []
+    for k in range(pairs):
+        for name, tree in (('baseline', baseline), ('this tree', ROOT)):
+            report = replay_in_process_of(tree, bag, work / f'{name.replace(" ", "_")}_{k}')
+            rows.append((name, k, report))
+            print(line(f'{name} #{k + 1}', report), flush=True)
+    for k in range(pairs):
+        old, new = (r['timings'] for name, j, r in rows if j == k)
+        print(f'pair {k + 1}: baseline / this tree, play {old["play_s"]:.1f} / {new["play_s"]:.1f} s = '
+              f'{old["play_s"] / new["play_s"]:.2f}x; total {old["total_s"]:.1f} / {new["total_s"]:.1f} s = '
+              f'{old["total_s"] / new["total_s"]:.2f}x')
+    return 0
+
+
 def line(name: str, report: dict) -> str:
     t = report['timings']
     sim = report['simulated_seconds']
@@ -53,10 +84,17 @@ def main() -> int:
     parser.add_argument('--skip-tracks', action='store_true')
     parser.add_argument('--work', type=Path, default=None, help='keep the outputs here (default: a temp dir)')
     parser.add_argument('--pairs', type=int, default=2, help='full-chain runs with and without the helper, alternately')
+    parser.add_argument('--baseline', type=Path, default=None,
+                        help='another checkout: replay the sensor drive with it and with this tree, alternately')
     args = parser.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix='pedsem_bench_replay_'))
     work.mkdir(parents=True, exist_ok=True)
     print(f'cpu count {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}, outputs in {work}')
+    if args.baseline is not None:
+        status = side_by_side(args.baseline.resolve(), args.pairs, work)
+        if args.work is None:
+            shutil.rmtree(work, ignore_errors=True)
+        return status
     results = []
     if not args.skip_sensors:
         bag = ROOT / 'bags' / 'demo_campus' / 'bag'

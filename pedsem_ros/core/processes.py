@@ -267,13 +267,7 @@ class HelperProcess:
     def terminate(self, timeout: float = 5.0) -> None:
         """End the helper now, even in the middle of a job: the jobs in flight are reported lost."""
         self._started.wait(timeout)
-        if self.process is not None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout)
+        self._end_process(timeout, wait_first=False)
         self._finish(timeout)
 
     def close(self, timeout: float = 5.0) -> None:
@@ -282,13 +276,21 @@ class HelperProcess:
             self._closing = True
         self._outbox.put(None)
         self._sender.join(timeout)
-        if self.process is not None:
+        self._end_process(timeout, wait_first=True)
+        self._finish(timeout)
+
+    def _end_process(self, timeout: float, wait_first: bool) -> None:
+        """Wait for the process (if ``wait_first``), then SIGTERM, then SIGKILL, ``timeout`` s each."""
+        if self.process is None:
+            return
+        steps = ([lambda: None] if wait_first else []) + [self.process.terminate, self.process.kill]
+        for step in steps:
+            step()
             try:
                 self.process.wait(timeout)
+                return
             except subprocess.TimeoutExpired:
-                self.process.terminate()
-                self.process.wait(timeout)
-        self._finish(timeout)
+                continue
 
     def _finish(self, timeout: float) -> None:
         """The process has ended: join both threads and close the pipe and the life line."""

@@ -416,14 +416,16 @@ class ReplaySession:
                             msg = self._renumber_tracks(index, msg)  # ids are unique within one bag
                         resolved = player.resolved(target)
                         if not batch.fits(resolved):
-                            self._wait_after_publish(executor, quiescence, batch.take())
+                            batch.take()
+                            self._wait_after_publish(executor, quiescence)
                         player.publish(target, msg)
                         batch.add(resolved, message)
                         done += 1
                         self.replayed_sim_s = sim_seconds + (message.t_ns - plan.start_ns) * 1e-9
                         progress.update(done, self.replayed_sim_s)
                     if batch.messages:
-                        self._wait_after_publish(executor, quiescence, batch.take())
+                        batch.take()
+                        self._wait_after_publish(executor, quiescence)
             except BagError as err:
                 raise ReplayInputError(f'{plan.path}: {err}') from err
             sim_seconds += plan.duration_s
@@ -462,9 +464,9 @@ class ReplaySession:
         except CdrError as err:
             raise _undecodable(message, err) from err
 
-    def _wait_after_publish(self, executor: Executor, quiescence: Quiescence, messages: list[Any]) -> None:
-        """Wait until the graph has processed ``messages`` (bytes a node cannot decode are counted
-        by that node as rejected input, and processed all the same)."""
+    def _wait_after_publish(self, executor: Executor, quiescence: Quiescence) -> None:
+        """Wait until the graph has processed what the player published (bytes a node cannot
+        decode are counted by that node as rejected input, and processed all the same)."""
         quiescence.wait(executor, timeout=self.options.stall_timeout, **self._helper_lead)
 
     def _helper_max_lag(self) -> float:
