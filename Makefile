@@ -1,5 +1,5 @@
 # pedsem_ros — the two commands of the README:
-#   make test   set up .venv (if needed) and run the whole test suite
+#   make test   set up .venv (if needed), lint (ruff, pyproject.toml) and run the whole test suite
 #   make demo   set up .venv (if needed) and run the main job on the bundled demo data
 # Set-up is incremental: stamp files record what is installed, so a second run reinstalls nothing.
 
@@ -41,6 +41,7 @@ $(VENV)/.pkg-installed: setup.py setup.cfg package.xml $(VENV)/.deps-installed
 setup: $(VENV)/.pkg-installed
 
 test: setup
+	$(VENV)/bin/ruff check --no-cache pedsem_ros test bench
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 demo: setup

@@ -51,9 +51,10 @@ def peak_mb() -> float:
 
 
 def case_sklearn(args) -> dict:
-    from threadpoolctl import threadpool_limits
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+    from threadpoolctl import threadpool_limits
+
     from pedsem_ros.activity.gp import SparseGPRegressor
     from pedsem_ros.core.grid import GridGeometry
     _, X, targets = training_data(args.hours, args.seed)
@@ -105,11 +106,13 @@ def case_sklearn(args) -> dict:
 
 
 def case_pipeline(args, hours: float) -> dict:
+    from concurrent.futures import ThreadPoolExecutor
+
+    from threadpoolctl import threadpool_limits
+
     from pedsem_ros.activity.activity_model import ActivityModel
     from pedsem_ros.activity.gp import SparseGPRegressor
     from pedsem_ros.core.grid import GridGeometry
-    from threadpoolctl import threadpool_limits
-    from concurrent.futures import ThreadPoolExecutor
     tracks, X, targets = training_data(hours, args.seed)
     geometry = GridGeometry(frame_id='map', **PAPER_GRID)
     out = {'tracks': len(tracks), 'tuples': len(X), 'cells': geometry.size}

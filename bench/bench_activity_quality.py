@@ -33,9 +33,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pedsem_ros.activity.activity_model import ActivityModel  # noqa: E402
 from pedsem_ros.activity.track_classification import TrackClass, TrackClassifier  # noqa: E402
 from pedsem_ros.evaluation.activity_metrics import (  # noqa: E402
-    CLASS_NAMES, CellHistogramBaseline, best_flip_error, bidirectional_logpdf, calibration,
-    classification_scores, confusion_matrix, direction_errors_deg, gaussian_logpdf_2d, load_obsmat_tracks,
-    local_clustering_error, oriented_velocities, split_tracks, way_direction_cells)
+    CLASS_NAMES,
+    CellHistogramBaseline,
+    best_flip_error,
+    bidirectional_logpdf,
+    calibration,
+    classification_scores,
+    confusion_matrix,
+    direction_errors_deg,
+    gaussian_logpdf_2d,
+    load_obsmat_tracks,
+    local_clustering_error,
+    oriented_velocities,
+    split_tracks,
+    way_direction_cells,
+)
 
 SCENES = ('eth_seq_eth', 'eth_seq_hotel', 'ucy_zara01')
 

@@ -32,10 +32,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pedsem_ros.evaluation.detection_metrics import (load_person_following_benchmark, pr_curve,  # noqa: E402
-                                                     precision_recall)
-from pedsem_ros.perception.detector import (LaserDetectorParams, LaserPersonDetector,  # noqa: E402
-                                            non_maximum_suppression)
+from pedsem_ros.evaluation.detection_metrics import (  # noqa: E402
+    load_person_following_benchmark,
+    pr_curve,
+    precision_recall,
+)
+from pedsem_ros.perception.detector import (  # noqa: E402
+    LaserDetectorParams,
+    LaserPersonDetector,
+    non_maximum_suppression,
+)
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier  # noqa: E402
 from pedsem_ros.perception.segmentation import SegmentationParams, segment_scan  # noqa: E402
 

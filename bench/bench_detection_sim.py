@@ -34,8 +34,13 @@ from pedsem_ros.conversions.time import time_msg_to_sec  # noqa: E402
 from pedsem_ros.evaluation.detection_metrics import pr_curve, precision_recall  # noqa: E402
 from pedsem_ros.nodes.detector import DetectorNode, camera_model, cloud_arrays, image_pixels, scan_arrays  # noqa: E402
 from pedsem_ros.perception.camera_verification import HogVerifier, VerificationParams  # noqa: E402
-from pedsem_ros.perception.detector import (DetectionEngine, LaserDetectorParams, LaserPersonDetector,  # noqa: E402
-                                            LidarDetectorParams, LidarPersonDetector)
+from pedsem_ros.perception.detector import (  # noqa: E402
+    DetectionEngine,
+    LaserDetectorParams,
+    LaserPersonDetector,
+    LidarDetectorParams,
+    LidarPersonDetector,
+)
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier  # noqa: E402
 
 DEFAULTS = {p.name: p.default for p in DetectorNode.PARAMETERS}

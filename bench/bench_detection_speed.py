@@ -30,8 +30,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pedsem_ros.perception.detector import (DetectionEngine, LaserPersonDetector, LidarDetectorParams,  # noqa: E402
-                                            LidarPersonDetector)
+from pedsem_ros.perception.detector import (  # noqa: E402
+    DetectionEngine,
+    LaserPersonDetector,
+    LidarDetectorParams,
+    LidarPersonDetector,
+)
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier  # noqa: E402
 from pedsem_ros.perception.tracking import MultiTargetTracker  # noqa: E402
 from pedsem_ros.perception.train_detector import load_leg_training_scans  # noqa: E402

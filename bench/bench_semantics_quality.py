@@ -43,12 +43,20 @@ from pedsem_ros.bag import BagReader  # noqa: E402
 from pedsem_ros.conversions.encoding import decode_completed_tracks  # noqa: E402
 from pedsem_ros.core.grid import GridMap  # noqa: E402
 from pedsem_ros.core.tracks import Track, points_to_tracks  # noqa: E402
-from pedsem_ros.evaluation.semantic_metrics import (evaluate_against_dataset, evaluate_semantic_layers,  # noqa: E402
-                                                    load_dataset_truth)
+from pedsem_ros.evaluation.semantic_metrics import (  # noqa: E402
+    evaluate_against_dataset,
+    evaluate_semantic_layers,
+    load_dataset_truth,
+)
 from pedsem_ros.semantics.render import render_semantic_map, write_png  # noqa: E402
 from pedsem_ros.semantics.road_prior import RoadPrior, load_road_prior  # noqa: E402
 from pedsem_ros.semantics.semantic_map import (  # noqa: E402
-    BINARY_LAYERS, SemanticConfig, SemanticMapper, fit_path_params, save_semantic_result)
+    BINARY_LAYERS,
+    SemanticConfig,
+    SemanticMapper,
+    fit_path_params,
+    save_semantic_result,
+)
 from pedsem_ros.semantics.synthetic import axial_activity_layers  # noqa: E402
 from pedsem_ros.sim.dataset import dataset_paths, load_ground_truth, read_track_labels  # noqa: E402
 

@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     angles = meta['angle_min'] + meta['angle_increment'] * np.arange(scans['ranges'].shape[1])
     k = np.clip(np.searchsorted(scans['bag_time'], gt[:, 0]), 0, len(scans['bag_time']) - 1)
     real = []
-    for (t, x, y), i in zip(gt, k):
+    for (_t, x, y), i in zip(gt, k):
         r = scans['ranges'][i]
         ok = np.isfinite(r) & (r > meta['range_min']) & (r < meta['range_max'])
         pts = np.column_stack([r[ok] * np.cos(angles[ok]), r[ok] * np.sin(angles[ok])])

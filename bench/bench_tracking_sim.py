@@ -30,15 +30,22 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pedsem_ros.core.geometry import Pose2D  # noqa: E402
-from pedsem_ros.evaluation.tracking_metrics import (  # noqa: E402
-    completed_track_errors, evaluate_mot, pair_frames_by_stamp)
-from pedsem_ros.perception.aggregation import TrackAggregator  # noqa: E402
 from pedsem_ros.core.pose_buffer import PlanarPoseBuffer  # noqa: E402
+from pedsem_ros.evaluation.tracking_metrics import (  # noqa: E402
+    completed_track_errors,
+    evaluate_mot,
+    pair_frames_by_stamp,
+)
+from pedsem_ros.perception.aggregation import TrackAggregator  # noqa: E402
 from pedsem_ros.perception.global_frame import GlobalFrameTransformer  # noqa: E402
 from pedsem_ros.perception.tracking import MultiTargetTracker, base_to_odom  # noqa: E402
 from pedsem_ros.sim.pedestrians import simulate_crowd  # noqa: E402
 from pedsem_ros.sim.vehicle import (  # noqa: E402
-    LocalisationParams, simulate_localisation, simulate_odometry, simulate_vehicle)
+    LocalisationParams,
+    simulate_localisation,
+    simulate_odometry,
+    simulate_vehicle,
+)
 from pedsem_ros.sim.world import load_world  # noqa: E402
 
 

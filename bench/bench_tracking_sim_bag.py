@@ -21,7 +21,6 @@ completed tracks, and the per-scan time of detection and of tracking against the
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -36,11 +35,14 @@ from pedsem_ros.bag import BagReader  # noqa: E402
 from pedsem_ros.conversions.encoding import decode_ground_truth  # noqa: E402
 from pedsem_ros.conversions.time import time_msg_to_sec  # noqa: E402
 from pedsem_ros.core.geometry import Pose2D, quaternion_to_yaw  # noqa: E402
+from pedsem_ros.core.pose_buffer import PlanarPoseBuffer
 from pedsem_ros.evaluation.tracking_metrics import (  # noqa: E402
-    completed_track_errors, evaluate_mot, pair_frames_by_stamp)
+    completed_track_errors,
+    evaluate_mot,
+    pair_frames_by_stamp,
+)
 from pedsem_ros.perception.aggregation import TrackAggregator  # noqa: E402
 from pedsem_ros.perception.detector import DetectionEngine, LaserDetectorParams, LaserPersonDetector  # noqa: E402
-from pedsem_ros.core.pose_buffer import PlanarPoseBuffer
 from pedsem_ros.perception.global_frame import GlobalFrameTransformer  # noqa: E402
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier  # noqa: E402
 from pedsem_ros.perception.tracking import MultiTargetTracker, base_to_odom  # noqa: E402

@@ -13,16 +13,17 @@ from __future__ import annotations
 import array
 import dataclasses
 import importlib
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
-from rosidl_parser import definition as idl
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
+from rosidl_parser import definition as idl
 
 from .conversions.cdr import type_name
 
@@ -203,7 +204,7 @@ class BagWriter:
             self._writer.close()
             self._writer = None
 
-    def __enter__(self) -> 'BagWriter':
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -228,7 +229,7 @@ class BagReader:
                 raise BagError(f'bag {path} does not exist')
         self._reader: AnyReader | None = None
 
-    def open(self) -> 'BagReader':
+    def open(self) -> BagReader:
         try:
             self._reader = AnyReader(self.paths, default_typestore=_ROS2_TYPESTORE)
             self._reader.open()
@@ -243,7 +244,7 @@ class BagReader:
             self._reader.close()
             self._reader = None
 
-    def __enter__(self) -> 'BagReader':
+    def __enter__(self) -> BagReader:
         return self.open()
 
     def __exit__(self, *exc: object) -> None:

@@ -10,8 +10,8 @@ mapper saves its latest maps. Then every node is destroyed.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from .nodes.base import PedsemNode
 from .nodes.compose import GraphStartError, NodeGraph, run_graph

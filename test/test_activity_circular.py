@@ -5,9 +5,17 @@ import numpy as np
 import pytest
 
 from pedsem_ros.activity.circular import (
-    abs_angle_difference, angle_difference, axial_angle_difference, circular_mean, circular_variance,
-    isotropic_mean_resultant_length, projected_normal_density, projected_normal_direction,
-    projected_normal_moment, wrap_angle)
+    abs_angle_difference,
+    angle_difference,
+    axial_angle_difference,
+    circular_mean,
+    circular_variance,
+    isotropic_mean_resultant_length,
+    projected_normal_density,
+    projected_normal_direction,
+    projected_normal_moment,
+    wrap_angle,
+)
 
 
 def test_wrap_angle_range_and_boundary():

@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from pedsem_ros.activity.clustering import (
-    CLUSTER_A, CLUSTER_B, BidirectionalClustering, ClusteringError, pair_similarity, reference_clustering)
+    CLUSTER_A,
+    CLUSTER_B,
+    BidirectionalClustering,
+    ClusteringError,
+    pair_similarity,
+    reference_clustering,
+)
 from pedsem_ros.core.tracks import Track
 
 
@@ -66,7 +72,7 @@ def random_tracks(rng, m, extent=40.0, n_max=25):
 def lane_tracks(rng, n_each=6):
     """Two opposite flows on one corridor, plus its crossing flows."""
     tracks = []
-    for k in range(n_each):
+    for _k in range(n_each):
         for direction in (1.0, -1.0):
             n = int(rng.integers(10, 30))
             t = np.arange(n) * 0.4

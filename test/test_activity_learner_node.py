@@ -95,7 +95,7 @@ def test_learns_from_a_track_level_bag(ros, track_bag):
     centres = geometry.cell_centres_flat()
     observed = layers['observed'].ravel() > 0
     errors = []
-    for kind, _, line, width in world.pedestrian_ways():
+    for _kind, _, line, width in world.pedestrian_ways():
         for a, b in zip(line[:-1], line[1:]):
             d = b - a
             length = math.hypot(*d)

@@ -6,8 +6,17 @@ import pytest
 
 from pedsem_ros.core.tracks import Track
 from pedsem_ros.evaluation.activity_metrics import (
-    CellHistogramBaseline, best_flip_error, bidirectional_logpdf, calibration, classification_scores,
-    confusion_matrix, gaussian_logpdf_2d, load_obsmat_tracks, local_clustering_error, split_tracks)
+    CellHistogramBaseline,
+    best_flip_error,
+    bidirectional_logpdf,
+    calibration,
+    classification_scores,
+    confusion_matrix,
+    gaussian_logpdf_2d,
+    load_obsmat_tracks,
+    local_clustering_error,
+    split_tracks,
+)
 
 
 def test_confusion_matrix_and_scores():

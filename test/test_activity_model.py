@@ -18,7 +18,7 @@ def corridor_tracks(seed=0, n_each=12):
     """Pedestrians both ways along an east-west corridor (y = 10) and a north-south one (x = 30)."""
     rng = np.random.default_rng(seed)
     tracks = []
-    for k in range(n_each):
+    for _k in range(n_each):
         for sign in (1.0, -1.0):
             n = 30
             t = np.arange(n) * DT
@@ -31,7 +31,7 @@ def corridor_tracks(seed=0, n_each=12):
             v = np.tile([0.0, sign * 1.1], (n, 1)) + rng.normal(0, 0.1, (n, 2))
             tracks.append(Track(len(tracks), 1000.0 * len(tracks) + t, xy, v))
     n = 40
-    for k in range(3):   # standing people and clutter
+    for _k in range(3):   # standing people and clutter
         t = np.arange(n) * DT
         tracks.append(Track(len(tracks), t, np.array([20.0, 20.0]) + rng.normal(0, 0.05, (n, 2)),
                             rng.normal(0, 0.05, (n, 2))))

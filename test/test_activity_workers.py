@@ -13,11 +13,15 @@ import numpy as np
 import pytest
 
 from pedsem_ros.activity import activity_model, workers
-from pedsem_ros.activity.activity_model import (ACTIVITY_LAYERS, GP_TARGETS, ActivityModel, ActivityModelError,
-                                               LearningStopped)
+from pedsem_ros.activity.activity_model import (
+    ACTIVITY_LAYERS,
+    GP_TARGETS,
+    ActivityModel,
+    ActivityModelError,
+    LearningStopped,
+)
 from pedsem_ros.core.grid import GridGeometry
 from pedsem_ros.core.processes import HelperLost
-
 from test_activity_model import corridor_tracks
 
 GP_PARAMS = {'max_hyper_points': 400}

@@ -10,7 +10,7 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import LaserScan
 
 from pedsem_ros.bag import BagError, BagReader, BagWriter, message_class, msgtype_of
-from pedsem_ros.conversions.encoding import encode_detections, DETECTION_DTYPE
+from pedsem_ros.conversions.encoding import DETECTION_DTYPE, encode_detections
 from pedsem_ros.conversions.time import to_time_msg
 
 

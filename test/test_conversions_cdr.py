@@ -10,8 +10,13 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import PointCloud2
 
 from pedsem_ros.conversions import cdr
-from pedsem_ros.conversions.encoding import (DETECTION_DTYPE, TRACK_DTYPE, decode_tracks, encode_detections,
-                                             encode_tracks)
+from pedsem_ros.conversions.encoding import (
+    DETECTION_DTYPE,
+    TRACK_DTYPE,
+    decode_tracks,
+    encode_detections,
+    encode_tracks,
+)
 from pedsem_ros.conversions.pointcloud import array_to_pointcloud2, pointcloud2_to_array
 from pedsem_ros.conversions.time import to_time_msg
 

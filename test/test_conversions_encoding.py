@@ -6,13 +6,28 @@ import pytest
 from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import PointField
 
-from pedsem_ros.conversions.encoding import (DETECTION_DTYPE, GROUND_TRUTH_DTYPE, TRACK_DTYPE, EncodingError,
-                                             decode_completed_tracks, decode_detections, decode_grid_layers,
-                                             decode_ground_truth, decode_tracks, encode_completed_tracks,
-                                             encode_detections, encode_grid_layers, encode_ground_truth,
-                                             encode_tracks)
-from pedsem_ros.conversions.occupancy import (OccupancyError, grid_to_occupancy_msg, occupancy_msg_to_grid,
-                                              probability_to_occupancy_msg)
+from pedsem_ros.conversions.encoding import (
+    DETECTION_DTYPE,
+    GROUND_TRUTH_DTYPE,
+    TRACK_DTYPE,
+    EncodingError,
+    decode_completed_tracks,
+    decode_detections,
+    decode_grid_layers,
+    decode_ground_truth,
+    decode_tracks,
+    encode_completed_tracks,
+    encode_detections,
+    encode_grid_layers,
+    encode_ground_truth,
+    encode_tracks,
+)
+from pedsem_ros.conversions.occupancy import (
+    OccupancyError,
+    grid_to_occupancy_msg,
+    occupancy_msg_to_grid,
+    probability_to_occupancy_msg,
+)
 from pedsem_ros.conversions.pointcloud import array_to_pointcloud2
 from pedsem_ros.conversions.time import ns_to_time_msg, time_msg_to_ns, time_msg_to_sec, to_time_msg
 from pedsem_ros.core.grid import GridGeometry, GridMap

@@ -3,8 +3,14 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import CompressedImage, Image
 
-from pedsem_ros.conversions.image import (ImageError, array_to_compressed, array_to_image, compressed_to_array,
-                                          image_to_array, to_bgr8)
+from pedsem_ros.conversions.image import (
+    ImageError,
+    array_to_compressed,
+    array_to_image,
+    compressed_to_array,
+    image_to_array,
+    to_bgr8,
+)
 
 CASES = [('mono8', np.uint8, ()), ('rgb8', np.uint8, (3,)), ('bgr8', np.uint8, (3,)),
          ('16UC1', np.uint16, ()), ('32FC1', np.float32, ())]

@@ -7,8 +7,13 @@ from rclpy.serialization import serialize_message
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import PointCloud2, PointField
 
-from pedsem_ros.conversions.pointcloud import (PointCloudError, array_to_pointcloud2, fields_to_dtype,
-                                               pointcloud2_to_array, points_xyz)
+from pedsem_ros.conversions.pointcloud import (
+    PointCloudError,
+    array_to_pointcloud2,
+    fields_to_dtype,
+    pointcloud2_to_array,
+    points_xyz,
+)
 
 ALL_TYPES = [('i8', 'i1', PointField.INT8, 'b'), ('u8', 'u1', PointField.UINT8, 'B'),
              ('i16', 'i2', PointField.INT16, 'h'), ('u16', 'u2', PointField.UINT16, 'H'),

@@ -4,10 +4,20 @@ import math
 import numpy as np
 import pytest
 
-from pedsem_ros.core.geometry import (Pose2D, Transform3D, angle_difference, matrix_to_quaternion,
-                                      quaternion_multiply, quaternion_slerp, quaternion_to_matrix,
-                                      quaternion_to_rpy, quaternion_to_yaw, rpy_to_quaternion, wrap_angle,
-                                      yaw_to_quaternion)
+from pedsem_ros.core.geometry import (
+    Pose2D,
+    Transform3D,
+    angle_difference,
+    matrix_to_quaternion,
+    quaternion_multiply,
+    quaternion_slerp,
+    quaternion_to_matrix,
+    quaternion_to_rpy,
+    quaternion_to_yaw,
+    rpy_to_quaternion,
+    wrap_angle,
+    yaw_to_quaternion,
+)
 
 
 def test_wrap_angle_of_one_float_is_the_arrays_bit_for_bit():

@@ -3,8 +3,14 @@ import numpy as np
 import pytest
 import yaml
 
-from pedsem_ros.core.grid import (GridGeometry, GridMap, MapFileError, load_map_server, probability_to_occupancy,
-                                  save_map_server)
+from pedsem_ros.core.grid import (
+    GridGeometry,
+    GridMap,
+    MapFileError,
+    load_map_server,
+    probability_to_occupancy,
+    save_map_server,
+)
 
 
 def test_world_cell_round_trip_and_centres():

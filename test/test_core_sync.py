@@ -1,5 +1,4 @@
 """Approximate-time pairing: known answers and invariance to arrival interleaving."""
-import itertools
 
 import numpy as np
 import pytest

@@ -7,9 +7,20 @@ import numpy as np
 import pytest
 
 from pedsem_ros.core.geometry import Transform3D
-from pedsem_ros.perception.camera_verification import (VERDICT_NONE, VERDICT_REJECTED, VERDICT_VERIFIED, CameraError,
-                                                       CameraModel, HogVerifier, NearestImageMatcher, OutOfOrderError,
-                                                       VerificationParams, as_gray_image, fuse_confidence, person_boxes)
+from pedsem_ros.perception.camera_verification import (
+    VERDICT_NONE,
+    VERDICT_REJECTED,
+    VERDICT_VERIFIED,
+    CameraError,
+    CameraModel,
+    HogVerifier,
+    NearestImageMatcher,
+    OutOfOrderError,
+    VerificationParams,
+    as_gray_image,
+    fuse_confidence,
+    person_boxes,
+)
 
 # The simulator's camera: 320 x 240, 60 deg horizontal FOV, optical frame 1.8 m ahead, 1.25 m up.
 FX = 160.0 / math.tan(math.radians(30.0))

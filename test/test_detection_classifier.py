@@ -8,10 +8,20 @@ import numpy as np
 import pytest
 
 from pedsem_ros.perception.features import CLUSTER_FEATURE_NAMES, GROUP_FEATURE_NAMES
-from pedsem_ros.perception.leg_classifier import (ModelFormatError, TreeEnsembleClassifier, export_model,
-                                                  model_to_dict, train_gradient_boosting)
-from pedsem_ros.perception.train_detector import (BODY_MODEL_FILE, LEG_MODEL_FEATURES, LEG_MODEL_FILE,
-                                                  balanced_weights, label_clusters)
+from pedsem_ros.perception.leg_classifier import (
+    ModelFormatError,
+    TreeEnsembleClassifier,
+    export_model,
+    model_to_dict,
+    train_gradient_boosting,
+)
+from pedsem_ros.perception.train_detector import (
+    BODY_MODEL_FILE,
+    LEG_MODEL_FEATURES,
+    LEG_MODEL_FILE,
+    balanced_weights,
+    label_clusters,
+)
 
 MODELS = Path(__file__).resolve().parents[1] / 'models'
 

@@ -9,9 +9,18 @@ import pytest
 
 from pedsem_ros.core.geometry import Transform3D
 from pedsem_ros.perception.camera_verification import CameraError, CameraModel, HogVerifier, OutOfOrderError
-from pedsem_ros.perception.detector import (DETECTION_DTYPE, DetectionEngine, DetectorError, Hypotheses,
-                                            LaserDetectorParams, LaserPersonDetector, LidarDetectorParams,
-                                            LidarPersonDetector, non_maximum_suppression, to_detections)
+from pedsem_ros.perception.detector import (
+    DETECTION_DTYPE,
+    DetectionEngine,
+    DetectorError,
+    Hypotheses,
+    LaserDetectorParams,
+    LaserPersonDetector,
+    LidarDetectorParams,
+    LidarPersonDetector,
+    non_maximum_suppression,
+    to_detections,
+)
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier, model_to_dict, train_gradient_boosting
 from pedsem_ros.perception.segmentation import ScanError
 

@@ -4,10 +4,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pedsem_ros.perception.features import (CLUSTER_FEATURE_NAMES, GROUP_FEATURE_NAMES, JUMP_CLIP, RADIUS_CLIP,
-                                            cluster_features, group_features)
-from pedsem_ros.perception.segmentation import (SegmentationParams, merge_layers, segment_layered_points,
-                                                segment_ordered_points)
+from pedsem_ros.perception.features import (
+    CLUSTER_FEATURE_NAMES,
+    GROUP_FEATURE_NAMES,
+    JUMP_CLIP,
+    RADIUS_CLIP,
+    cluster_features,
+    group_features,
+)
+from pedsem_ros.perception.segmentation import (
+    SegmentationParams,
+    merge_layers,
+    segment_layered_points,
+    segment_ordered_points,
+)
 
 F = {name: i for i, name in enumerate(CLUSTER_FEATURE_NAMES)}
 

@@ -4,8 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pedsem_ros.evaluation.detection_metrics import (average_precision_from_curve, match_greedy, match_hungarian,
-                                                     pr_curve, precision_recall)
+from pedsem_ros.evaluation.detection_metrics import (
+    average_precision_from_curve,
+    match_greedy,
+    match_hungarian,
+    pr_curve,
+    precision_recall,
+)
 
 
 def test_hungarian_beats_greedy_on_a_crossed_assignment():

@@ -16,7 +16,6 @@ from pedsem_ros.conversions.time import to_time_msg
 from pedsem_ros.nodes.detector import DetectorNode
 from pedsem_ros.nodes.qos import STREAM_QOS
 from pedsem_ros.testing import Collector
-
 from test_detection_detector import ANGLE_MIN, INC, N_BEAMS, lidar_body_cloud, person_scan
 
 FX = 160.0 / math.tan(math.radians(30.0))

@@ -8,7 +8,6 @@ from pedsem_ros.evaluation.detection_metrics import load_person_following_benchm
 from pedsem_ros.perception.detector import LaserDetectorParams, LaserPersonDetector
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier
 from pedsem_ros.perception.train_detector import label_clusters, read_leg_bag
-
 from test_detection_classifier import MODELS
 
 

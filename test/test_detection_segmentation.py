@@ -4,8 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pedsem_ros.perception.segmentation import (ScanError, SegmentationParams, merge_layers, segment_layered_points,
-                                                segment_ordered_points, segment_scan, valid_return_mask)
+from pedsem_ros.perception.segmentation import (
+    ScanError,
+    SegmentationParams,
+    merge_layers,
+    segment_layered_points,
+    segment_ordered_points,
+    segment_scan,
+    valid_return_mask,
+)
 
 INC = np.deg2rad(0.5)
 

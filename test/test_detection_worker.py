@@ -10,7 +10,6 @@ import pytest
 from pedsem_ros.nodes.detector import BODY_MODEL, LEG_MODEL, DetectorNode, model_path
 from pedsem_ros.perception.camera_verification import CameraModel
 from pedsem_ros.perception.detection_worker import DetectionJobRunner, DetectionWorker, JobResult
-
 from test_detection_detector import ANGLE_MIN, INC, N_BEAMS, lidar_body_cloud, person_scan
 
 
@@ -160,10 +159,9 @@ def test_where_no_process_can_start_the_node_detects_in_its_own_process(ros, mon
     node goes on in its own process (counted, logged) with the same detections."""
     from rclpy.parameter import Parameter
 
-    from pedsem_ros.core import processes
-
     from pedsem_ros.conversions.cdr import decode_pointcloud2
     from pedsem_ros.conversions.encoding import decode_detections
+    from pedsem_ros.core import processes
     from test_detection_node import scan_msg
 
     def refuse(name):

@@ -7,7 +7,11 @@ import pytest
 from pedsem_ros.core.geometry import Pose2D
 from pedsem_ros.perception.aggregation import TrackAggregator
 from pedsem_ros.perception.global_frame import (
-    GlobalFrameError, GlobalFrameTransformer, map_from_odom, transform_track_rows)
+    GlobalFrameError,
+    GlobalFrameTransformer,
+    map_from_odom,
+    transform_track_rows,
+)
 from pedsem_ros.perception.tracking import TRACK_STATE_DTYPE
 
 

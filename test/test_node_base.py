@@ -59,7 +59,7 @@ def test_set_validates_ranges_and_rules(ros):
 
 
 def test_invalid_override_at_start_is_refused(ros):
-    with pytest.raises(Exception):
+    with pytest.raises(ValueError, match='invalid parameter: 3 is not even'):
         ToyNode(context=ros.context, parameter_overrides=[Parameter('window', value=3)])
     node = ToyNode(context=ros.context, parameter_overrides=[Parameter('gain', value=0.25)])
     assert node.params.gain == 0.25

@@ -7,12 +7,11 @@ import struct
 import pytest
 from rclpy.serialization import serialize_message
 
-from test_tracking_nodes import det_msg, odom_msg
-
 from pedsem_ros import topics
 from pedsem_ros.core.geometry import Pose2D
 from pedsem_ros.live import NODES, node_class
 from pedsem_ros.nodes.compose import NodeGraph
+from test_tracking_nodes import det_msg, odom_msg
 
 
 def _payloads(msg_type: type) -> dict[str, bytes]:

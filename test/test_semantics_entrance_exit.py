@@ -3,12 +3,15 @@ import math
 
 import numpy as np
 import pytest
-
-from pedsem_ros.core.grid import GridGeometry
 from sklearn.mixture import GaussianMixture
 
+from pedsem_ros.core.grid import GridGeometry
 from pedsem_ros.semantics.entrance_exit import (
-    EntranceExitClassifier, GaussianMixture2D, cluster_entrance_exits, select_components_bic)
+    EntranceExitClassifier,
+    GaussianMixture2D,
+    cluster_entrance_exits,
+    select_components_bic,
+)
 from pedsem_ros.semantics.feature_models import CellFeatures
 
 

@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from pedsem_ros.semantics.mrf import (
-    TwoClassGaussian, gaussian_cost, icm, minimise_binary_mrf, potts_energy, probability_unaries,
-    remove_small_fragments, smooth_probability)
+    TwoClassGaussian,
+    gaussian_cost,
+    icm,
+    minimise_binary_mrf,
+    potts_energy,
+    probability_unaries,
+    remove_small_fragments,
+    smooth_probability,
+)
 
 
 def _brute_force(unary0, unary1, beta, connectivity, mask=None):

@@ -10,7 +10,13 @@ from pedsem_ros.evaluation.semantic_metrics import evaluate_semantic_layers, lay
 from pedsem_ros.semantics.render import render_semantic_map
 from pedsem_ros.semantics.road_prior import GeometryMismatchError, build_road_prior
 from pedsem_ros.semantics.semantic_map import (
-    BINARY_LAYERS, SemanticConfig, SemanticInputError, SemanticMapper, binary_to_occupancy, fit_path_params)
+    BINARY_LAYERS,
+    SemanticConfig,
+    SemanticInputError,
+    SemanticMapper,
+    binary_to_occupancy,
+    fit_path_params,
+)
 from pedsem_ros.semantics.synthetic import junction_scene
 
 

@@ -7,10 +7,21 @@ from scipy.spatial import cKDTree
 
 from pedsem_ros.core.geometry import Pose2D, wrap_angle
 from pedsem_ros.sim.body import PeopleState, cross_sections, skeleton
-from pedsem_ros.sim.pedestrians import (JAYWALKING, STANDING, WALKING, PedestrianNetwork, PedestrianParams,
-                                        simulate_crowd)
-from pedsem_ros.sim.vehicle import (LocalisationParams, plan_path, simulate_localisation, simulate_odometry,
-                                    simulate_vehicle)
+from pedsem_ros.sim.pedestrians import (
+    JAYWALKING,
+    STANDING,
+    WALKING,
+    PedestrianNetwork,
+    PedestrianParams,
+    simulate_crowd,
+)
+from pedsem_ros.sim.vehicle import (
+    LocalisationParams,
+    plan_path,
+    simulate_localisation,
+    simulate_odometry,
+    simulate_vehicle,
+)
 from pedsem_ros.sim.world import load_world
 
 

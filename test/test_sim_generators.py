@@ -16,7 +16,8 @@ from pedsem_ros.conversions.pointcloud import pointcloud2_to_array
 from pedsem_ros.core.geometry import quaternion_to_yaw
 from pedsem_ros.core.grid import load_map_server
 from pedsem_ros.core.tracks import points_to_tracks
-from pedsem_ros.sim.cli import config_path, load_sensor_config, main as cli_main
+from pedsem_ros.sim.cli import config_path, load_sensor_config
+from pedsem_ros.sim.cli import main as cli_main
 from pedsem_ros.sim.dataset import dataset_paths, load_ground_truth, read_track_labels
 from pedsem_ros.sim.sensor_level import SensorSimConfig, generate_sensor_dataset
 from pedsem_ros.sim.track_level import TrackSimParams, generate_track_dataset, run_track_simulation
@@ -120,7 +121,7 @@ def test_sensor_bag_opens_with_rosbags_alone(sensor_dataset):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([dataset_paths(out).bag], default_typestore=typestore) as reader:
         counts = {}
-        for conn, t_ns, raw in reader.messages():
+        for conn, _t_ns, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             if conn.topic == 'scan':

@@ -10,8 +10,15 @@ from pedsem_ros.conversions.image import array_to_compressed, compressed_to_arra
 from pedsem_ros.core.geometry import Pose2D
 from pedsem_ros.sim.body import PeopleState, skeleton
 from pedsem_ros.sim.camera import Camera, CameraConfig, hog_people_detector
-from pedsem_ros.sim.raycast import (LaserConfig, LaserScanner, LidarConfig, MultiLayerLidar, Scene, cast_rays,
-                                    ray_hit_distances)
+from pedsem_ros.sim.raycast import (
+    LaserConfig,
+    LaserScanner,
+    LidarConfig,
+    MultiLayerLidar,
+    Scene,
+    cast_rays,
+    ray_hit_distances,
+)
 from pedsem_ros.sim.world import World, load_world
 
 

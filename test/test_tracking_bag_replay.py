@@ -24,20 +24,24 @@ from sensor_msgs.msg import LaserScan, PointCloud2
 from pedsem_ros import topics
 from pedsem_ros.bag import BagReader
 from pedsem_ros.conversions.encoding import (
-    DETECTION_DTYPE, decode_completed_tracks, decode_ground_truth, encode_detections)
+    DETECTION_DTYPE,
+    decode_completed_tracks,
+    decode_ground_truth,
+    encode_detections,
+)
 from pedsem_ros.conversions.time import time_msg_to_sec
 from pedsem_ros.core.geometry import Pose2D, quaternion_to_yaw
+from pedsem_ros.core.pose_buffer import PlanarPoseBuffer
 from pedsem_ros.core.tracks import points_to_tracks
 from pedsem_ros.evaluation.tracking_metrics import completed_track_errors
-from pedsem_ros.perception.aggregation import TrackAggregator
-from pedsem_ros.core.pose_buffer import PlanarPoseBuffer
-from pedsem_ros.perception.global_frame import GlobalFrameTransformer
-from pedsem_ros.perception.tracking import MultiTargetTracker, base_to_odom
 from pedsem_ros.nodes.aggregator import AggregatorNode
 from pedsem_ros.nodes.detector import DetectorNode
 from pedsem_ros.nodes.global_frame import GlobalFrameNode
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS, TRACKS_QOS
 from pedsem_ros.nodes.tracker import TrackerNode
+from pedsem_ros.perception.aggregation import TrackAggregator
+from pedsem_ros.perception.global_frame import GlobalFrameTransformer
+from pedsem_ros.perception.tracking import MultiTargetTracker, base_to_odom
 from pedsem_ros.testing import Collector
 
 DURATION = 20.0

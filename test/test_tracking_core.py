@@ -6,8 +6,14 @@ import pytest
 
 from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states, synthetic_scenario
 from pedsem_ros.perception.tracking import (
-    STATUS_CONFIRMED, STATUS_ENDED, STATUS_TENTATIVE, MultiTargetTracker, OutOfOrderError, TrackingError,
-    base_to_odom)
+    STATUS_CONFIRMED,
+    STATUS_ENDED,
+    STATUS_TENTATIVE,
+    MultiTargetTracker,
+    OutOfOrderError,
+    TrackingError,
+    base_to_odom,
+)
 
 
 def _reference_kf(zs, ts, meas_std, q, v0_std):

@@ -60,7 +60,7 @@ def test_switch_counted_against_last_match_across_a_gap():
 def test_perfect_tracking_scores_one():
     rng = np.random.default_rng(3)
     frames = []
-    for k in range(20):
+    for _k in range(20):
         xy = rng.uniform(-10, 10, size=(4, 2))
         frames.append(Frame([1, 2, 3, 4], xy, [11, 12, 13, 14], xy))
     r = evaluate_mot(frames, threshold=0.3)

@@ -1,5 +1,4 @@
 """In-process tests of tracker_node, and of the tracker -> global frame -> aggregator chain."""
-import math
 
 import numpy as np
 import pytest
@@ -10,8 +9,7 @@ from sensor_msgs.msg import PointCloud2, PointField
 from visualization_msgs.msg import MarkerArray
 
 from pedsem_ros import topics
-from pedsem_ros.conversions.encoding import (
-    DETECTION_DTYPE, decode_completed_tracks, decode_tracks, encode_detections)
+from pedsem_ros.conversions.encoding import DETECTION_DTYPE, decode_completed_tracks, decode_tracks, encode_detections
 from pedsem_ros.conversions.time import to_time_msg
 from pedsem_ros.core.geometry import Pose2D, yaw_to_quaternion
 from pedsem_ros.core.tracks import points_to_tracks

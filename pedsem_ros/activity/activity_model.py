@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ThreadPoolExecutor, wait
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -151,7 +152,7 @@ class ActivityModel:
         with blas_limit(self.blas_threads), ThreadPoolExecutor(max_workers=jobs) as pool:
             return _chained(lambda fn, *args: pool.submit(fn, *args, None), function, per_target, then)
 
-    def fit(self, tracks: Sequence[Track]) -> 'ActivityModel':
+    def fit(self, tracks: Sequence[Track]) -> ActivityModel:
         """Classify, cluster and learn the three GPs from ``tracks`` (in ``map``)."""
         start = time.perf_counter()
         fitted = self._map_gps(fit_gp, self._gp_training(tracks))

@@ -36,7 +36,7 @@ implementations, so the sums, and hence every comparison, are bitwise the same.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -429,7 +429,7 @@ class BidirectionalClustering:
                                                         minlength=touched.size)
 
     # ---- public ----------------------------------------------------------------------------------
-    def fit(self, tracks: Sequence[Track]) -> 'BidirectionalClustering':
+    def fit(self, tracks: Sequence[Track]) -> BidirectionalClustering:
         """Cluster ``tracks`` (moving tracks in ``map``) into A and B."""
         _check(tracks, self.distance_const)
         if int(self.segment_size) < 1 or int(self.group_size) < 1:

@@ -52,8 +52,8 @@ import math
 
 import numpy as np
 from scipy import linalg, ndimage, optimize, sparse
-from scipy.sparse import linalg as sparse_linalg
 from scipy.linalg import lapack
+from scipy.sparse import linalg as sparse_linalg
 
 from ..core.grid import GridGeometry
 
@@ -563,7 +563,7 @@ class SparseGPRegressor:
             grad += g
         return total, grad
 
-    def fit(self, X: np.ndarray, y: np.ndarray) -> 'SparseGPRegressor':
+    def fit(self, X: np.ndarray, y: np.ndarray) -> SparseGPRegressor:
         """Learn hyperparameters (if ``optimize``) and solve for the posterior mean weights.
 
         Args:

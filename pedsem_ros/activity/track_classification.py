@@ -34,7 +34,7 @@ Rules, applied in this order (first match wins):
 from __future__ import annotations
 
 import enum
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -9,7 +9,7 @@ corner does not count for the cells it merely touches.
 """
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 

@@ -23,8 +23,9 @@ import collections
 import contextlib
 import functools
 import threading
+from collections.abc import Callable, Mapping
 from concurrent.futures import Future
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ __all__ = ['BACKENDS', 'blas_limit', 'fit_gp', 'predict_gp', 'WorkerPool', 'proc
 BACKENDS = ('threads', 'processes')
 
 _lock = threading.RLock()
-_pool: 'WorkerPool | None' = None
+_pool: WorkerPool | None = None
 _shutdowns = 0
 
 

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import functools
 import struct
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 

@@ -10,14 +10,22 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Union
 
 import numpy as np
 from sensor_msgs.msg import PointCloud2
 
 from ..core.grid import GridGeometry, GridMap
-from ..core.records import (CAMERA_NO_VERDICT, CAMERA_REJECTED, CAMERA_VERIFIED, DETECTION_DTYPE,
-                            GROUND_TRUTH_DTYPE, TRACK_CONFIRMED, TRACK_DTYPE, TRACK_ENDED, TRACK_TENTATIVE)
+from ..core.records import (
+    CAMERA_NO_VERDICT,
+    CAMERA_REJECTED,
+    CAMERA_VERIFIED,
+    DETECTION_DTYPE,
+    GROUND_TRUTH_DTYPE,
+    TRACK_CONFIRMED,
+    TRACK_DTYPE,
+    TRACK_ENDED,
+    TRACK_TENTATIVE,
+)
 from ..core.tracks import COMPLETED_TRACK_DTYPE
 from .cdr import CdrError, Time, encode_pointcloud2
 from .pointcloud import PointCloudError, array_to_pointcloud2, dtype_to_fields, field_tuples, pointcloud2_to_array
@@ -38,7 +46,7 @@ class EncodingError(ValueError):
 
 #: What the encoders return: a message, or with ``serialized=True`` the CDR bytes a publisher sends
 #: as they are (no Python message object is built; ``Publisher.publish`` takes either).
-Encoded = Union[PointCloud2, bytes]
+Encoded = PointCloud2 | bytes
 
 
 @functools.lru_cache(maxsize=16)

@@ -62,7 +62,7 @@ def array_to_image(pixels: np.ndarray, encoding: str, frame_id: str = '', stamp=
     if pixels.ndim == 3 and channels == 1 and pixels.shape[2] == 1:
         pixels = pixels[:, :, 0]
     if pixels.ndim != expected_ndim or (channels > 1 and pixels.shape[2] != channels):
-        raise ImageError(f'{encoding} needs shape (h, w{", %d" % channels if channels > 1 else ""}), '
+        raise ImageError(f'{encoding} needs shape (h, w{f", {channels}" if channels > 1 else ""}), '
                          f'got {pixels.shape}')
     if pixels.dtype.kind + str(pixels.dtype.itemsize) != code:
         raise ImageError(f'{encoding} needs dtype {np.dtype(code)}, got {pixels.dtype}')

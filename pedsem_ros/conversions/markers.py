@@ -1,7 +1,7 @@
 """Small builders for ``visualization_msgs/MarkerArray`` displays (RViz, Foxglove)."""
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from geometry_msgs.msg import Point

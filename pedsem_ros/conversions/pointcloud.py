@@ -9,7 +9,8 @@ back with shape ``(height, width)``, unorganised ones with shape ``(width,)``.
 from __future__ import annotations
 
 import functools
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
@@ -69,7 +70,7 @@ def _fields_to_dtype(fields: tuple[tuple[str, int, int, int], ...], point_step: 
         formats.append(fmt)
         offsets.append(field.offset)
     spans.sort()
-    for (a0, a1, an), (b0, b1, bn) in zip(spans, spans[1:]):
+    for (_a0, a1, an), (b0, _b1, bn) in zip(spans, spans[1:]):
         if b0 < a1:
             raise PointCloudError(f'fields {an!r} and {bn!r} overlap')
     return np.dtype({'names': names, 'formats': formats, 'offsets': offsets, 'itemsize': point_step})

@@ -189,13 +189,13 @@ class Pose2D:
         object.__setattr__(self, 'y', float(self.y))
         object.__setattr__(self, 'yaw', _wrap_scalar(float(self.yaw)))
 
-    def __matmul__(self, other: 'Pose2D') -> 'Pose2D':
+    def __matmul__(self, other: Pose2D) -> Pose2D:
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return Pose2D(self.x + c * other.x - s * other.y,
                       self.y + s * other.x + c * other.y,
                       self.yaw + other.yaw)
 
-    def inverse(self) -> 'Pose2D':
+    def inverse(self) -> Pose2D:
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return Pose2D(-(c * self.x + s * self.y), s * self.x - c * self.y, -self.yaw)
 
@@ -221,11 +221,11 @@ class Pose2D:
         return m
 
     @classmethod
-    def from_matrix(cls, m: np.ndarray) -> 'Pose2D':
+    def from_matrix(cls, m: np.ndarray) -> Pose2D:
         m = np.asarray(m, dtype=np.float64)
         return cls(m[0, 2], m[1, 2], math.atan2(m[1, 0], m[0, 0]))
 
-    def distance_to(self, other: 'Pose2D') -> float:
+    def distance_to(self, other: Pose2D) -> float:
         """Euclidean distance between the two positions, m."""
         return math.hypot(self.x - other.x, self.y - other.y)
 
@@ -252,7 +252,7 @@ class Transform3D:
         object.__setattr__(self, '_matrix', matrix)
 
     @classmethod
-    def from_xyz_rpy(cls, values: 'list[float] | np.ndarray') -> 'Transform3D':
+    def from_xyz_rpy(cls, values: list[float] | np.ndarray) -> Transform3D:
         """From ``[x, y, z, roll, pitch, yaw]`` (m, rad), the extrinsic parameter convention."""
         v = np.asarray(values, dtype=np.float64).reshape(-1)
         if v.size != 6:
@@ -260,18 +260,18 @@ class Transform3D:
         return cls(v[:3], rpy_to_quaternion(v[3], v[4], v[5]))
 
     @classmethod
-    def from_pose2d(cls, pose: Pose2D, z: float = 0.0) -> 'Transform3D':
+    def from_pose2d(cls, pose: Pose2D, z: float = 0.0) -> Transform3D:
         return cls(np.array([pose.x, pose.y, z]), yaw_to_quaternion(pose.yaw))
 
     def matrix(self) -> np.ndarray:
         """3x3 rotation matrix (read-only)."""
         return self._matrix
 
-    def __matmul__(self, other: 'Transform3D') -> 'Transform3D':
+    def __matmul__(self, other: Transform3D) -> Transform3D:
         return Transform3D(self.translation + self.matrix() @ other.translation,
                            quaternion_multiply(self.rotation, other.rotation))
 
-    def inverse(self) -> 'Transform3D':
+    def inverse(self) -> Transform3D:
         r_inv = quaternion_conjugate(self.rotation)
         return Transform3D(-(self._matrix.T @ self.translation), r_inv)
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Iterator, Mapping
 
 import numpy as np
 import yaml
@@ -65,7 +65,7 @@ class GridGeometry:
 
     @classmethod
     def from_bounds(cls, x_min: float, y_min: float, x_max: float, y_max: float,
-                    resolution: float, frame_id: str = 'map') -> 'GridGeometry':
+                    resolution: float, frame_id: str = 'map') -> GridGeometry:
         """Smallest grid with origin ``(x_min, y_min)`` that covers the box up to ``(x_max, y_max)``."""
         width = max(1, int(math.ceil((x_max - x_min) / resolution - 1e-9)))
         height = max(1, int(math.ceil((y_max - y_min) / resolution - 1e-9)))
@@ -118,7 +118,7 @@ class GridGeometry:
         x, y = self.cell_to_world(flat // self.width, flat % self.width)
         return np.column_stack([x, y])
 
-    def same_as(self, other: 'GridGeometry', tol: float = 1e-6) -> bool:
+    def same_as(self, other: GridGeometry, tol: float = 1e-6) -> bool:
         """Same size and frame, and origin/resolution equal within ``tol`` metres."""
         return (self.width == other.width and self.height == other.height
                 and self.frame_id == other.frame_id
@@ -195,7 +195,7 @@ class GridMap:
         return path
 
     @classmethod
-    def load_npz(cls, path: str | os.PathLike) -> 'GridMap':
+    def load_npz(cls, path: str | os.PathLike) -> GridMap:
         """Read a grid written by :meth:`save_npz`."""
         try:
             with np.load(path, allow_pickle=False) as data:

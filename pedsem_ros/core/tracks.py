@@ -8,7 +8,7 @@ The flat structured form (:data:`COMPLETED_TRACK_DTYPE`) is what travels on the
 from __future__ import annotations
 
 import dataclasses
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -71,7 +71,7 @@ class Track:
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 
     @classmethod
-    def from_positions(cls, track_id: int, t: np.ndarray, xy: np.ndarray) -> 'Track':
+    def from_positions(cls, track_id: int, t: np.ndarray, xy: np.ndarray) -> Track:
         """Build a track from timed positions, with velocities by central differences."""
         t = np.asarray(t, dtype=np.float64)
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)

@@ -6,8 +6,8 @@ trajectories. Angles in rad unless a name ends in ``_deg``; positions in ``map``
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -146,7 +146,7 @@ class CellHistogramBaseline:
         ij = np.floor(np.asarray(xy) / self.cell_size).astype(np.int64)
         return ij[:, 0] * 1_000_003 + ij[:, 1]
 
-    def fit(self, xy: np.ndarray, v: np.ndarray) -> 'CellHistogramBaseline':
+    def fit(self, xy: np.ndarray, v: np.ndarray) -> CellHistogramBaseline:
         """Count training velocities (m/s) at positions ``xy`` (m)."""
         edges = np.asarray(self.speed_edges, dtype=float)
         self.n_bins_ = self.n_directions * (len(edges) - 1)

@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -148,7 +147,7 @@ def evaluate_semantic_layers(layers: Mapping[str, np.ndarray], truth: Mapping[st
         mask = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1) & everywhere
         figures = {name: layer_metrics(layers[name], truth[name], mask).as_dict() for name in names}
 
-        def inside(points: np.ndarray) -> np.ndarray:
+        def inside(points: np.ndarray, x0: float = x0, y0: float = y0, x1: float = x1, y1: float = y1) -> np.ndarray:
             return (points[:, 0] >= x0) & (points[:, 0] <= x1) & (points[:, 1] >= y0) & (points[:, 1] <= y1)
 
         figures['entrance_exit_objects'] = match_points(predicted[inside(predicted)], true_points[inside(true_points)],

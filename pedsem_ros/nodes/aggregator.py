@@ -19,7 +19,7 @@ import os
 import sqlite3
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import PointCloud2
@@ -49,7 +49,7 @@ def default_store_path() -> Path:
     return Path(ros_home) / 'pedsem_ros' / 'completed_tracks.sqlite'
 
 
-def _synchronous(value: Any) -> Optional[str]:
+def _synchronous(value: Any) -> str | None:
     return None if str(value).upper() in SYNCHRONOUS_MODES else f'{value!r} is not one of {SYNCHRONOUS_MODES}'
 
 
@@ -93,7 +93,7 @@ class AggregatorNode(PedsemNode):
         self._last_retry = 0.0
         self._last_input_wall = time.monotonic()
         self._reported: dict[str, int] = {}
-        self._republish_after: Optional[int] = 0 if self.params.republish_on_start else None
+        self._republish_after: int | None = 0 if self.params.republish_on_start else None
         self._republish_again = False
         self._subscribers = 0
         self.pub = self.create_publisher(PointCloud2, topics.COMPLETED_TRACKS, TRACKS_QOS)

@@ -37,8 +37,9 @@ import threading
 import time
 import traceback
 import types
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Collection, Sequence
+from typing import Any, ClassVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -65,7 +66,7 @@ def latched_map(qos: QoSProfile) -> bool:
     return qos.durability == DurabilityPolicy.TRANSIENT_LOCAL and qos.depth == 1
 
 
-def deliveries(nodes: Sequence['PedsemNode'], ignore_topics: Collection[str] = ()) -> dict[str, tuple[int, int]]:
+def deliveries(nodes: Sequence[PedsemNode], ignore_topics: Collection[str] = ()) -> dict[str, tuple[int, int]]:
     """``{topic: (deliveries expected, processed)}`` over ``nodes``, for every topic they subscribe
     to but ``ignore_topics``: each message a node published counts once per subscription."""
     subscribers = collections.Counter(t for n in nodes for t in n.subscribed_topics if t not in ignore_topics)

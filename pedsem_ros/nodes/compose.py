@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import sys
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -86,7 +87,7 @@ class NodeGraph:
             node.destroy_node()
         self.nodes = []
 
-    def __enter__(self) -> 'NodeGraph':
+    def __enter__(self) -> NodeGraph:
         return self
 
     def __exit__(self, *exc: object) -> None:

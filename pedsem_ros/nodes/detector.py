@@ -32,8 +32,15 @@ from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node, share_directory
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
 from pedsem_ros.perception.camera_verification import CameraError, CameraModel
-from pedsem_ros.perception.detection_worker import (DetectionJobRunner, DetectionWorker, JobResult, MessageError,
-                                                    cloud_points, cloud_xyz_ring, detection_pixels)
+from pedsem_ros.perception.detection_worker import (
+    DetectionJobRunner,
+    DetectionWorker,
+    JobResult,
+    MessageError,
+    cloud_points,
+    cloud_xyz_ring,
+    detection_pixels,
+)
 from pedsem_ros.perception.detector import DetectionEngine
 from pedsem_ros.perception.leg_classifier import ModelFormatError, TreeEnsembleClassifier
 

@@ -9,8 +9,9 @@ declared names closest to a misspelt one.
 from __future__ import annotations
 
 import difflib
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import yaml
 from rclpy.parameter import Parameter

@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
@@ -39,15 +40,35 @@ from pedsem_ros import topics
 from pedsem_ros.conversions.encoding import EncodingError, decode_grid_layers, encode_grid_layers
 from pedsem_ros.conversions.markers import cylinders, marker_array, texts
 from pedsem_ros.conversions.occupancy import (
-    OccupancyError, grid_to_occupancy_msg, occupancy_msg_to_grid, probability_to_occupancy_msg)
+    OccupancyError,
+    grid_to_occupancy_msg,
+    occupancy_msg_to_grid,
+    probability_to_occupancy_msg,
+)
 from pedsem_ros.core.grid import GridMap
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import MAP_QOS
 from pedsem_ros.semantics.road_prior import (
-    GeometryMismatchError, RoadLink, RoadPrior, RoadPriorError, build_road_prior, load_road_links, load_road_prior, road_mask_from_occupancy)
+    GeometryMismatchError,
+    RoadLink,
+    RoadPrior,
+    RoadPriorError,
+    build_road_prior,
+    load_road_links,
+    load_road_prior,
+    road_mask_from_occupancy,
+)
 from pedsem_ros.semantics.semantic_map import (
-    BINARY_LAYERS, PROBABILITY_LAYERS, REQUIRED_ACTIVITY_LAYERS, SemanticConfig, SemanticInputError,
-    SemanticMapper, SemanticResult, binary_to_occupancy, save_semantic_result)
+    BINARY_LAYERS,
+    PROBABILITY_LAYERS,
+    REQUIRED_ACTIVITY_LAYERS,
+    SemanticConfig,
+    SemanticInputError,
+    SemanticMapper,
+    SemanticResult,
+    binary_to_occupancy,
+    save_semantic_result,
+)
 
 __all__ = ['SemanticMapperNode', 'main']
 

@@ -23,8 +23,8 @@ import dataclasses
 import signal
 import threading
 import time
+from collections.abc import Mapping, Sequence
 from types import FrameType
-from typing import Mapping, Sequence
 
 from rclpy.executors import Executor
 
@@ -55,7 +55,7 @@ class StopSignal:
         self.received = signal.Signals(signum).name
         self.event.set()
 
-    def __enter__(self) -> 'StopSignal':
+    def __enter__(self) -> StopSignal:
         if threading.current_thread() is threading.main_thread():
             for sig in self._signals:
                 self._previous[sig] = signal.signal(sig, self._handle)

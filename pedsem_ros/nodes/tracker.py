@@ -25,12 +25,17 @@ from pedsem_ros.conversions import markers
 from pedsem_ros.conversions.encoding import EncodingError, decode_detections, encode_tracks
 from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
 from pedsem_ros.core.geometry import Pose2D, wrap_angle
-from pedsem_ros.core.pose_buffer import ExtrapolationError, PoseBufferError
+from pedsem_ros.core.pose_buffer import ExtrapolationError, PlanarPoseBuffer, PoseBufferError
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
-from pedsem_ros.core.pose_buffer import PlanarPoseBuffer
 from pedsem_ros.perception.tracking import (
-    STATUS_CONFIRMED, STATUS_TENTATIVE, MultiTargetTracker, OutOfOrderError, TrackingError, base_to_odom)
+    STATUS_CONFIRMED,
+    STATUS_TENTATIVE,
+    MultiTargetTracker,
+    OutOfOrderError,
+    TrackingError,
+    base_to_odom,
+)
 
 __all__ = ['TrackerNode', 'odometry_pose', 'main']
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import Counter
-from typing import Optional
 
 import numpy as np
 
@@ -102,7 +101,7 @@ class TrackAggregator:
         if int(min_points) < 1 or int(max_points) < 2 or int(max_open_tracks) < 1:
             raise ValueError('min_points >= 1, max_points >= 2 and max_open_tracks >= 1 are required')
         self._open: dict[int, _Open] = {}
-        self.last_stamp_: Optional[float] = None
+        self.last_stamp_: float | None = None
         #: counts by reason: completed_<reason>, discarded_short, stale_rows, out_of_order, ...
         self.counts: Counter = Counter()
 

@@ -24,8 +24,8 @@ Works on numpy images (H, W) mono or (H, W, 3) colour, uint8; no ROS here.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import cv2
 import numpy as np
@@ -76,7 +76,7 @@ class CameraModel:
 
     @classmethod
     def from_camera_info(cls, k: Sequence[float], d: Sequence[float], width: int, height: int,
-                         camera_pose: Transform3D | Sequence[float]) -> 'CameraModel':
+                         camera_pose: Transform3D | Sequence[float]) -> CameraModel:
         """From CameraInfo fields (k row-major 9 values, d) and camera_pose [x, y, z, roll, pitch, yaw]."""
         pose = camera_pose if isinstance(camera_pose, Transform3D) else Transform3D.from_xyz_rpy(camera_pose)
         k = np.asarray(k, dtype=np.float64)

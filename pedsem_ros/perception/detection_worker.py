@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import dataclasses
 import types
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -41,8 +42,13 @@ from pedsem_ros.conversions.image import ImageError, decode_compressed, to_bgr8
 from pedsem_ros.conversions.pointcloud import PointCloudError, pointcloud2_to_array
 from pedsem_ros.core import processes
 from pedsem_ros.perception.camera_verification import CameraError, HogVerifier, OutOfOrderError, VerificationParams
-from pedsem_ros.perception.detector import (DetectionEngine, LaserDetectorParams, LaserPersonDetector,
-                                            LidarDetectorParams, LidarPersonDetector)
+from pedsem_ros.perception.detector import (
+    DetectionEngine,
+    LaserDetectorParams,
+    LaserPersonDetector,
+    LidarDetectorParams,
+    LidarPersonDetector,
+)
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier
 from pedsem_ros.perception.segmentation import ScanError, SegmentationParams, valid_return_mask
 

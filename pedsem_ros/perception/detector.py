@@ -17,21 +17,37 @@ docs/interfaces.md.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
 from pedsem_ros.core.geometry import Transform3D, close_pairs
-from pedsem_ros.perception.camera_verification import (CameraError, CameraModel, HogVerifier, NearestImageMatcher,
-                                                       OutOfOrderError, fuse_confidence)
-from pedsem_ros.perception.features import (CLUSTER_FEATURE_NAMES, GROUP_FEATURE_NAMES, cluster_features,
-                                            cluster_features_and_centroids, group_features)
 from pedsem_ros.core.records import CAMERA_NO_VERDICT, DETECTION_DTYPE
+from pedsem_ros.perception.camera_verification import (
+    CameraError,
+    CameraModel,
+    HogVerifier,
+    NearestImageMatcher,
+    OutOfOrderError,
+    fuse_confidence,
+)
+from pedsem_ros.perception.features import (
+    CLUSTER_FEATURE_NAMES,
+    GROUP_FEATURE_NAMES,
+    cluster_features,
+    cluster_features_and_centroids,
+    group_features,
+)
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier
-from pedsem_ros.perception.segmentation import (ScanError, Segmentation, SegmentationParams, merge_layers,
-                                                segment_layered_points, segment_scan)
-
+from pedsem_ros.perception.segmentation import (
+    ScanError,
+    Segmentation,
+    SegmentationParams,
+    merge_layers,
+    segment_layered_points,
+    segment_scan,
+)
 
 
 class DetectorError(ValueError):
@@ -54,14 +70,14 @@ class Hypotheses:
     n_layers: np.ndarray
 
     @classmethod
-    def empty(cls) -> 'Hypotheses':
+    def empty(cls) -> Hypotheses:
         z = np.zeros(0)
         return cls(np.zeros((0, 2)), z, z.copy(), z.copy(), np.zeros(0, np.int64), np.zeros(0, np.int64))
 
     def __len__(self) -> int:
         return int(self.score.shape[0])
 
-    def select(self, index: np.ndarray) -> 'Hypotheses':
+    def select(self, index: np.ndarray) -> Hypotheses:
         """Subset (boolean mask or indices)."""
         return Hypotheses(self.xy[index], self.z[index], self.score[index], self.width[index],
                           self.n_points[index], self.n_layers[index])

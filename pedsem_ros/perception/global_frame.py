@@ -40,12 +40,11 @@ import bisect
 import collections
 import dataclasses
 import math
-from typing import Optional
 
 import numpy as np
 
 from pedsem_ros.core.geometry import Pose2D, wrap_angle
-from pedsem_ros.core.pose_buffer import ExtrapolationError, PlanarPoseBuffer, PoseBufferError
+from pedsem_ros.core.pose_buffer import PlanarPoseBuffer, PoseBufferError
 
 __all__ = ['GlobalFrameError', 'GlobalFrameTransformer', 'Released', 'LocalisationFix',
            'transform_track_rows', 'map_from_odom']
@@ -181,8 +180,8 @@ class GlobalFrameTransformer:
         self._pending_fixes: collections.deque[tuple[float, Pose2D, float]] = collections.deque()
         self._held: collections.deque[_Held] = collections.deque()
         self._epoch = 0
-        self._last_released: Optional[float] = None
-        self._last_fix_input: Optional[float] = None
+        self._last_released: float | None = None
+        self._last_fix_input: float | None = None
         self.now_: float = -math.inf
         # track id -> (epoch, rows released last, the track's index in them (status 1 or 0), stamp).
         # Released rows are never changed, so they are kept, not copied per track.
@@ -198,7 +197,7 @@ class GlobalFrameTransformer:
         return self._epoch
 
     @property
-    def latest_fix(self) -> Optional[LocalisationFix]:
+    def latest_fix(self) -> LocalisationFix | None:
         return self._fixes[-1] if self._fixes else None
 
     def _advance(self, stamp: float) -> None:
@@ -322,7 +321,7 @@ class GlobalFrameTransformer:
                 self._trust(c_stamp, c_t, self._candidate_correction)
             self._candidate = []
 
-    def _fix_at(self, stamp: float) -> Optional[LocalisationFix]:
+    def _fix_at(self, stamp: float) -> LocalisationFix | None:
         i = bisect.bisect_right(self._fix_stamps, stamp) - 1
         return self._fixes[i] if i >= 0 else None
 

@@ -25,8 +25,9 @@ All node arrays are concatenated over trees with global child indices; a leaf ha
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.special import expit
@@ -201,7 +202,7 @@ class TreeEnsembleClassifier:
         self._leaf_offset = np.arange(n_trees, dtype=np.int64) * n_leaves - n_inner
 
     @classmethod
-    def load(cls, path: str | Path) -> 'TreeEnsembleClassifier':
+    def load(cls, path: str | Path) -> TreeEnsembleClassifier:
         """Read a JSON model file (plain json, no code execution)."""
         try:
             data = json.loads(Path(path).read_text(encoding='utf-8'))

@@ -60,6 +60,10 @@ class SegmentationParams:
             raise ValueError(f'max_points must be >= 0, got {self.max_points}')
 
 
+#: The default parameters (frozen: one shared instance).
+DEFAULT_SEGMENTATION = SegmentationParams()
+
+
 @dataclass
 class Segmentation:
     """Clusters of valid returns, each one a contiguous run of the point arrays.
@@ -111,7 +115,7 @@ class Segmentation:
         chord = self.xy[self.starts + self.counts - 1] - self.xy[self.starts]
         return np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1])
 
-    def subset(self, keep: np.ndarray) -> 'Segmentation':
+    def subset(self, keep: np.ndarray) -> Segmentation:
         """The clusters selected by a (K,) boolean mask, with their points (order kept)."""
         keep = np.asarray(keep, dtype=bool)
         if keep.all():
@@ -306,7 +310,7 @@ def scan_angles(n_beams: int, angle_min: float, angle_increment: float) -> np.nd
 
 def segment_scan(ranges: np.ndarray, angle_min: float, angle_increment: float,
                  range_min: float, range_max: float,
-                 params: SegmentationParams = SegmentationParams(), max_width: float = np.inf) -> Segmentation:
+                 params: SegmentationParams = DEFAULT_SEGMENTATION, max_width: float = np.inf) -> Segmentation:
     """Segment one LaserScan (ranges in m, angles in rad, laser frame).
 
     max_width: also drop clusters wider than this (first-to-last return, m).

@@ -30,8 +30,8 @@ import os
 import sqlite3
 import threading
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Iterator, Optional, Sequence, Union
 
 import numpy as np
 
@@ -73,7 +73,7 @@ class TrackStore:
         busy_timeout: seconds to wait for a lock held by another connection.
     """
 
-    def __init__(self, path: Union[str, os.PathLike], synchronous: str = 'FULL',
+    def __init__(self, path: str | os.PathLike, synchronous: str = 'FULL',
                  busy_timeout: float = 5.0) -> None:
         self.path = Path(path)
         self.synchronous = synchronous.upper()
@@ -122,7 +122,7 @@ class TrackStore:
             raise
 
     # ------------------------------------------------------------------ writing
-    def add(self, track: Track, source_id: Optional[int] = None) -> tuple[int, bool]:
+    def add(self, track: Track, source_id: int | None = None) -> tuple[int, bool]:
         """Make one completed track durable.
 
         Args:
@@ -143,7 +143,7 @@ class TrackStore:
         with self._lock:
             return self._insert(rows, digest, source_id)
 
-    def _insert(self, rows: np.ndarray, digest: bytes, source_id: Optional[int]) -> tuple[int, bool]:
+    def _insert(self, rows: np.ndarray, digest: bytes, source_id: int | None) -> tuple[int, bool]:
         db = self._db
         db.execute('BEGIN IMMEDIATE')
         try:
@@ -244,7 +244,7 @@ class TrackStore:
             self._db.close()
             self._db = None
 
-    def __enter__(self) -> 'TrackStore':
+    def __enter__(self) -> TrackStore:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -182,7 +181,7 @@ class MultiTargetTracker:
 
     def reset(self) -> None:
         """Forget every track (ids keep counting up)."""
-        self.t_: Optional[float] = None
+        self.t_: float | None = None
         # One row per live track, columns _X.._CONF (see below): one array, so that selecting,
         # appending and deleting tracks are single numpy operations.
         self._s = np.zeros((0, _NCOL))
@@ -227,8 +226,8 @@ class MultiTargetTracker:
         self._s[rows] = new
 
     # ------------------------------------------------------------------ cycle
-    def step(self, t: float, xy_odom: np.ndarray, *, confidence: Optional[np.ndarray] = None,
-             ranges: Optional[np.ndarray] = None) -> np.ndarray:
+    def step(self, t: float, xy_odom: np.ndarray, *, confidence: np.ndarray | None = None,
+             ranges: np.ndarray | None = None) -> np.ndarray:
         """Fuse one cycle of detections.
 
         Args:

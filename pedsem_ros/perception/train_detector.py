@@ -31,17 +31,15 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
-from pedsem_ros.perception.features import (CLUSTER_FEATURE_NAMES, GROUP_FEATURE_NAMES, cluster_features,
-                                            group_features)
+from pedsem_ros.perception.features import CLUSTER_FEATURE_NAMES, GROUP_FEATURE_NAMES, cluster_features, group_features
 from pedsem_ros.perception.leg_classifier import export_model, train_gradient_boosting
-from pedsem_ros.perception.segmentation import (SegmentationParams, merge_layers, segment_layered_points,
-                                                segment_scan)
+from pedsem_ros.perception.segmentation import SegmentationParams, merge_layers, segment_layered_points, segment_scan
 
 #: Features of the 2D leg model (see the module docstring for the ones left out).
 LEG_MODEL_FEATURES: tuple[str, ...] = tuple(

@@ -33,7 +33,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from rclpy.executors import Executor
 from rclpy.task import Future

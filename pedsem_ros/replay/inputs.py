@@ -7,8 +7,8 @@ A mismatch, or a type nobody can decode, is a :class:`ReplayInputError`, never a
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Iterable, Mapping
 
 import yaml
 

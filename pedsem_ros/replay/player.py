@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from rosgraph_msgs.msg import Clock
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from ..conversions.cdr import encode_clock
 from ..nodes.base import PedsemNode

@@ -1,8 +1,9 @@
 """A recorder node: writes every message of the chosen topics, serialised, to an mcap bag."""
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from ..bag import BagWriter
 from ..nodes.base import PedsemNode

@@ -16,8 +16,14 @@ import numpy as np
 
 from pedsem_ros.core.grid import GridGeometry
 from pedsem_ros.semantics.feature_models import (
-    CellFeatures, crossing_position_densities, direction_variance_densities, naive_bayes_posterior,
-    path_feature_likelihoods, perpendicular_direction_density, uniform_direction_density)
+    CellFeatures,
+    crossing_position_densities,
+    direction_variance_densities,
+    naive_bayes_posterior,
+    path_feature_likelihoods,
+    perpendicular_direction_density,
+    uniform_direction_density,
+)
 
 __all__ = ['CrossingClassifier', 'two_nearest_distance_sum']
 

@@ -26,6 +26,7 @@ import numpy as np
 import scipy.ndimage as ndi
 import scipy.sparse as sp
 from scipy.sparse import csgraph
+
 try:  # threadpoolctl comes with scikit-learn
     from threadpoolctl import threadpool_limits
 except ImportError:  # pragma: no cover
@@ -158,7 +159,7 @@ class GaussianMixture2D:
             closest = potential[best]
         return centres
 
-    def fit(self, points: np.ndarray) -> 'GaussianMixture2D':
+    def fit(self, points: np.ndarray) -> GaussianMixture2D:
         points = np.asarray(points, dtype=np.float64)
         if points.ndim != 2 or points.shape[1] != 2:
             raise ValueError(f'points must be (n, 2), got {points.shape}')
@@ -176,7 +177,7 @@ class GaussianMixture2D:
             previous = -np.inf
             converged = False
             iteration = 0
-            for iteration in range(1, self.max_iter + 1):
+            for iteration in range(1, self.max_iter + 1):  # noqa: B007 - the count is kept after the loop
                 log_joint = self._log_joint(points, weights, means, cov)
                 log_norm = self._log_sum(log_joint)
                 resp = np.exp(log_joint - log_norm[:, None])

@@ -166,7 +166,7 @@ class CellFeatures:
     def build(cls, path: np.ndarray, direction: np.ndarray, direction_variance: np.ndarray,
               observed: np.ndarray, road_direction: np.ndarray, boundary_distance: np.ndarray,
               road_width: np.ndarray, road: np.ndarray,
-              boundary_direction: np.ndarray | None = None) -> 'CellFeatures':
+              boundary_direction: np.ndarray | None = None) -> CellFeatures:
         """Assemble the features from the path labels, activity layers and road prior arrays.
 
         ``boundary_direction`` defaults to ``road_direction`` (then both angles coincide).

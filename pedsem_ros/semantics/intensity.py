@@ -14,7 +14,7 @@ publishes it as the ``track_count`` layer; :func:`distinct_track_count` computes
 """
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 import scipy.ndimage as ndi

@@ -304,7 +304,7 @@ class TwoClassGaussian:
         self.tol = tol
 
     def set_params(self, mean: tuple[float, float], std: tuple[float, float],
-                   weight: float = 0.5) -> 'TwoClassGaussian':
+                   weight: float = 0.5) -> TwoClassGaussian:
         """Use fixed parameters ``[non-class, class]`` (e.g. from a configuration file)."""
         if min(std) <= 0.0:
             raise ValueError(f'standard deviations must be positive, got {std!r}')
@@ -315,7 +315,7 @@ class TwoClassGaussian:
         self.converged_ = True
         return self
 
-    def fit(self, values: np.ndarray, labels: np.ndarray | None = None) -> 'TwoClassGaussian':
+    def fit(self, values: np.ndarray, labels: np.ndarray | None = None) -> TwoClassGaussian:
         values = np.asarray(values, dtype=np.float64).ravel()
         if labels is not None:
             labels = np.asarray(labels, dtype=bool).ravel()
@@ -340,7 +340,7 @@ class TwoClassGaussian:
         previous = -np.inf
         converged = False
         iteration = 0
-        for iteration in range(1, self.max_iter + 1):
+        for iteration in range(1, self.max_iter + 1):  # noqa: B007 - the count is kept after the loop
             # E step in log space.
             log_joint = np.log(weight)[None, :] - np.stack([gaussian_cost(values, m, s) for m, s in zip(mean, std)],
                                                            axis=1)

@@ -10,8 +10,8 @@ as thin translucent dark polylines. A legend sits in the top-left corner.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import cv2
 import numpy as np

@@ -24,8 +24,9 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 import yaml
@@ -36,7 +37,12 @@ from pedsem_ros.semantics.entrance_exit import EntranceExitClassifier, EntranceE
 from pedsem_ros.semantics.feature_models import CellFeatures
 from pedsem_ros.semantics.intensity import pedestrian_intensity
 from pedsem_ros.semantics.mrf import (
-    MinCutResult, TwoClassGaussian, minimise_binary_mrf, remove_small_fragments, smooth_probability)
+    MinCutResult,
+    TwoClassGaussian,
+    minimise_binary_mrf,
+    remove_small_fragments,
+    smooth_probability,
+)
 from pedsem_ros.semantics.road_prior import RoadPrior, check_same_geometry
 from pedsem_ros.semantics.sidewalk import SidewalkClassifier
 
@@ -110,7 +116,7 @@ class SemanticConfig:
             raise ValueError(f'mrf_connectivity must be 4 or 8, got {self.mrf_connectivity!r}')
 
     @classmethod
-    def from_mapping(cls, values: dict[str, Any]) -> 'SemanticConfig':
+    def from_mapping(cls, values: dict[str, Any]) -> SemanticConfig:
         """Build from a mapping, ignoring keys that are not semantic parameters."""
         names = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in values.items() if k in names})

@@ -70,23 +70,23 @@ class PeopleState:
         return np.hypot(self.velocity[:, 0], self.velocity[:, 1])
 
     @classmethod
-    def empty(cls) -> 'PeopleState':
+    def empty(cls) -> PeopleState:
         return cls(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
 
     @classmethod
     def single(cls, x: float, y: float, heading: float = 0.0, speed: float = 0.0, phase: float = 0.0,
-               stature: float = 1.75, person_id: int = 1) -> 'PeopleState':
+               stature: float = 1.75, person_id: int = 1) -> PeopleState:
         """One person (handy in tests): at ``(x, y)`` facing ``heading``, walking at ``speed``."""
         v = speed * np.array([np.cos(heading), np.sin(heading)])
         return cls([person_id], [[x, y]], [v], [heading], [phase], [stature], [0 if speed > 0 else 1])
 
-    def tile(self, n: int) -> 'PeopleState':
+    def tile(self, n: int) -> PeopleState:
         """The same people repeated ``n`` times (index ``k * P + i`` is person ``i``)."""
         return PeopleState(np.tile(self.person_id, n), np.tile(self.xy, (n, 1)), np.tile(self.velocity, (n, 1)),
                            np.tile(self.heading, n), np.tile(self.phase, n), np.tile(self.stature, n),
                            np.tile(self.kind, n))
 
-    def subset(self, mask: np.ndarray) -> 'PeopleState':
+    def subset(self, mask: np.ndarray) -> PeopleState:
         return PeopleState(self.person_id[mask], self.xy[mask], self.velocity[mask], self.heading[mask],
                            self.phase[mask], self.stature[mask], self.kind[mask])
 

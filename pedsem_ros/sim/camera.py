@@ -206,7 +206,7 @@ class Camera:
         rng = rng or self._rng
         origin, rot = self.camera_pose(base)
         zc = float(origin[2])
-        H, W = c.height, c.width
+        W = c.width
         # 1. sky and ground: for a level camera at a fixed height, every pixel's ground point is
         # fixed in the camera's own horizontal frame; only its rotation by the heading changes
         g = self._ground_cache(zc)
@@ -249,7 +249,7 @@ class Camera:
         seg_idx, circ_idx = scene.nearby(origin, c.max_distance, heading, half_fov)
         ux, uy = np.cos(col_az)[:, None], np.sin(col_az)[:, None]
         ox, oy = origin[0], origin[1]
-        hits_t, hits_prim = [], []
+        hits_t = []
         # segments: all hits (not only the nearest)
         segs = scene.segments[seg_idx]
         if len(segs):

@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
@@ -94,7 +95,7 @@ class PedestrianParams:
         self.standing_duration_s = tuple(float(v) for v in self.standing_duration_s)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any] | None, **overrides: Any) -> 'PedestrianParams':
+    def from_mapping(cls, values: Mapping[str, Any] | None, **overrides: Any) -> PedestrianParams:
         """Build from a world's ``pedestrians:`` section plus keyword overrides (unknown keys rejected)."""
         merged = dict(values or {})
         merged.update({k: v for k, v in overrides.items() if v is not None})

@@ -59,7 +59,7 @@ class Scene:
             raise ValueError('circle arrays differ in length')
 
     @classmethod
-    def empty(cls) -> 'Scene':
+    def empty(cls) -> Scene:
         return cls(np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0), np.zeros((0, 3)),
                    np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0), np.zeros((0, 3)))
 

@@ -29,29 +29,35 @@ from __future__ import annotations
 import array
 import dataclasses
 import math
-import shutil
 import time as wallclock
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import CameraInfo, LaserScan
 
+from .. import topics
 from ..bag import BagWriter
 from ..conversions.encoding import GROUND_TRUTH_DTYPE, encode_ground_truth
 from ..conversions.image import array_to_compressed, array_to_image
 from ..conversions.pointcloud import array_to_pointcloud2
 from ..conversions.time import ns_to_time_msg
 from ..core.geometry import yaw_to_quaternion
-from .. import topics
 from .camera import Camera, CameraConfig
 from .dataset import prepare_output_dir, write_static_files
 from .pedestrians import PedestrianNetwork, PedestrianParams, simulate_crowd
 from .raycast import LaserConfig, LaserScanner, LidarConfig, MultiLayerLidar
-from .vehicle import (LocalisationParams, OdometryParams, VehicleParams, simulate_localisation,
-                      simulate_odometry, simulate_vehicle)
+from .vehicle import (
+    LocalisationParams,
+    OdometryParams,
+    VehicleParams,
+    simulate_localisation,
+    simulate_odometry,
+    simulate_vehicle,
+)
 from .world import World, load_world
 
 __all__ = ['SensorSimConfig', 'SensorRunSummary', 'generate_sensor_dataset', 'DEFAULT_START_TIME']
@@ -80,7 +86,7 @@ class SensorSimConfig:
     compress: bool = True
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any] | None) -> 'SensorSimConfig':
+    def from_mapping(cls, values: Mapping[str, Any] | None) -> SensorSimConfig:
         """Build from nested mappings (``config/simulator.yaml``'s ``sensors:`` section).
 
         A sensor given as ``false`` or ``null`` is left out; unknown keys raise ``ValueError``.

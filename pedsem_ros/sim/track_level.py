@@ -106,7 +106,7 @@ class TrackSimParams:
             raise ValueError(f'invalid track-level parameters: {bad}')
 
     @classmethod
-    def with_overrides(cls, base: 'TrackSimParams | None' = None, **mix: Any) -> 'TrackSimParams':
+    def with_overrides(cls, base: TrackSimParams | None = None, **mix: Any) -> TrackSimParams:
         """A copy of ``base`` with keyword overrides; pedestrian parameters (``standing_fraction``,
         ``arrival_rate_per_min``, ...) go into ``pedestrians``."""
         out = dataclasses.replace(base or cls())
@@ -464,11 +464,11 @@ def write_completed_tracks_bag(tracks: list[Track], bag_dir: str | Path, publish
     The encoding is that of docs/interfaces.md (:func:`pedsem_ros.conversions.encoding.encode_completed_tracks`);
     the header stamp and the bag time are the publication time (last point + ``publish_delay_s``).
     """
+    from .. import topics
     from ..bag import BagWriter
     from ..conversions.encoding import encode_completed_tracks
     from ..conversions.time import ns_to_time_msg
     from ..core.tracks import tracks_to_points
-    from .. import topics
 
     bag_dir = Path(bag_dir)
     if bag_dir.exists():

@@ -24,8 +24,9 @@ import dataclasses
 import math
 import os
 import zlib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
@@ -297,11 +298,11 @@ class World:
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
-    def from_dict(cls, spec: Mapping[str, Any]) -> 'World':
+    def from_dict(cls, spec: Mapping[str, Any]) -> World:
         return cls(spec)
 
     @classmethod
-    def from_yaml_text(cls, text: str, source: str | None = None) -> 'World':
+    def from_yaml_text(cls, text: str, source: str | None = None) -> World:
         try:
             spec = yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
         except yaml.YAMLError as err:
@@ -527,11 +528,11 @@ class World:
             if np.min(sd) < 0.5:
                 raise WorldError(f'building {b.id}: comes within {np.min(sd):.2f} m of the road surface '
                                  f'(0.5 m clearance required)')
-        for kind, way_id, line, width in self.pedestrian_ways():
+        for kind, way_id, line, _width in self.pedestrian_ways():
             if np.any((line[:, 0] <= x0) | (line[:, 0] >= x1) | (line[:, 1] <= y0) | (line[:, 1] >= y1)):
                 raise WorldError(f'{kind} {way_id} leaves the world bounds {self.bounds}')
         # Ways must not pass through buildings (pedestrians never walk through buildings).
-        for kind, way_id, line, width in self.pedestrian_ways():
+        for kind, way_id, line, _width in self.pedestrian_ways():
             dense = resample_polyline(line, 0.1)
             if kind == 'footpath':
                 fp = self.footpaths[way_id]
