@@ -25,3 +25,5 @@ global_frame_node:
     max_pending: 200
     # with no input for this long (wall time), held messages are decided, s [0.1 .. 600.0]
     idle_flush_time: 2.0
+    # where the pose in the map frame comes from: 'topic' (localization/pose) or 'odometry' (no localisation: the map frame is the odometry frame, and the tracks drift as the odometry does) (read-only)
+    localisation_source: 'topic'

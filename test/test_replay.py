@@ -425,3 +425,31 @@ def test_a_run_that_fails_after_playing_keeps_what_it_collected(small_dataset, t
     with pytest.raises(ReplayStall):
         ReplaySession(session.options, log=lambda text: None).run()
     assert _failed_report(out)['phase'] == 'learn_and_map'
+
+
+@pytest.mark.skipif(not (DEMO / 'bag' / 'metadata.yaml').exists(), reason='bundled demo bag missing')
+def test_a_sensor_bag_without_localisation_maps_in_the_odometry_frame(tmp_path, capfd):
+    """No localization/pose in the bag: the odometry frame becomes the map frame, automatically
+    and said so in the final line and the report; the tracks still come through."""
+    import shutil
+
+    from pedsem_ros.bag import BagWriter
+    root = tmp_path / 'no_localisation'
+    with BagReader(DEMO / 'bag') as bag, BagWriter(root / 'bag') as writer:
+        start = None
+        for message in bag.messages(raw=True):
+            start = message.t_ns if start is None else start
+            if message.t_ns - start > 60e9:
+                break
+            if message.topic not in ('localization/pose', 'camera/image_raw/compressed', 'camera/camera_info'):
+                writer.write_raw(message.topic, message.msgtype, message.msg, message.t_ns)
+    shutil.copytree(DEMO / 'prior', root / 'prior')
+    out = tmp_path / 'out'
+    assert pedsem(['replay', str(root / 'bag'), '--out', str(out), '--quiet', '--no-record']) == 0
+    captured = capfd.readouterr()
+    assert 'warning: no localisation: the odometry frame is the map frame' in captured.out
+    report = _report(out)
+    assert report['warnings'] and 'no localisation' in report['warnings'][0]
+    assert report['counts']['tracks_total'] >= 10
+    rejected = report.get('rejected_inputs', {}).get('global_frame_node', {})
+    assert 'no_localisation' not in rejected and 'stale_localisation' not in rejected, rejected

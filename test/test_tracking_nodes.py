@@ -236,3 +236,18 @@ def test_tracker_global_frame_aggregator_chain(ros, tmp_path):
         assert 2.5 < tr.duration < 3.1 and tr.t[0] < T0 + 0.3
     assert tracker.error_counts == {} and gf.error_counts == {} and agg.error_counts == {}
     assert len(agg.store) == 2
+
+
+def test_ros1_frame_names_are_the_same_frames(ros):
+    """A ROS 1 bag names its frames '/odom' and '/base_link': they are odom and base_link."""
+    from pedsem_ros.conversions.time import same_frame
+    assert same_frame('/base_link', 'base_link') and same_frame('odom', '/odom')
+    assert not same_frame('/base_footprint', 'base_link')
+    tracker = TrackerNode(context=ros.context, parameter_overrides=[Parameter('publish_markers', value=False)])
+    sent = []
+    tracker.pub_tracks.publish = sent.append
+    for k in range(3):
+        tracker._on_odometry(odom_msg(T0 + 0.1 * k, Scene.vehicle_odom(0.1 * k), frame='/odom', child='/base_link'))
+    tracker._on_detections(det_msg(T0 + 0.05, [[3.0, 1.0]], frame='/base_link'))
+    assert tracker.error_counts == {} and tracker.processed == 1 and len(sent) == 1
+    tracker.destroy_node()

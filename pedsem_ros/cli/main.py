@@ -50,6 +50,9 @@ def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--serial', action='store_true',
                    help='strictly serial: the detector in its own process, a wait after every message '
                         '(slower; same outputs)')
+    p.add_argument('--odometry-as-map', action='store_true', default=None,
+                   help='no localisation: take the odometry frame as the map frame (automatic, with a '
+                        'warning, when the bags have no localization/pose)')
     p.set_defaults(func=_run_replay)
 
 
@@ -62,7 +65,8 @@ def _run_replay(args: argparse.Namespace) -> int:
                                 road_links=args.road_links, ground_truth=args.ground_truth,
                                 record=not args.no_record, progress=args.progress, executor=args.executor,
                                 domain_id=args.domain_id, markers=args.markers,
-                                clock_period=args.clock_period, serial=args.serial)
+                                clock_period=args.clock_period, serial=args.serial,
+                                odometry_as_map=args.odometry_as_map)
         report = ReplaySession(options).run()
     except (ReplayInputError, ReplayStall) as err:
         print(f'pedsem replay: error: {err}', file=sys.stderr)
@@ -70,8 +74,9 @@ def _run_replay(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print('pedsem replay: interrupted; no output was written', file=sys.stderr)
         return 130
+    warnings = ''.join(f'; warning: {text}' for text in report.get('warnings', []))
     print(f"pedsem replay: wrote {args.out} ({report['counts']['tracks_total']} tracks, "
-          f"{report['timings']['total_s']:.1f} s)")
+          f"{report['timings']['total_s']:.1f} s){warnings}")
     return EXIT_OK
 
 

@@ -1,11 +1,11 @@
-"""Stamps: ``builtin_interfaces/Time`` ⇄ seconds (float) or nanoseconds (int)."""
+"""Stamps: ``builtin_interfaces/Time`` ⇄ seconds (float) or nanoseconds (int); frame names compared."""
 from __future__ import annotations
 
 import math
 
 from builtin_interfaces.msg import Time
 
-__all__ = ['to_time_msg', 'ns_to_time_msg', 'time_msg_to_ns', 'time_msg_to_sec']
+__all__ = ['to_time_msg', 'ns_to_time_msg', 'time_msg_to_ns', 'time_msg_to_sec', 'same_frame']
 
 _NS = 1_000_000_000
 
@@ -33,3 +33,8 @@ def time_msg_to_ns(stamp: Time) -> int:
 def time_msg_to_sec(stamp: Time) -> float:
     """``Time`` -> seconds (float)."""
     return int(stamp.sec) + int(stamp.nanosec) * 1e-9
+
+
+def same_frame(frame_id: str, expected: str) -> bool:
+    """Whether ``frame_id`` names ``expected``: ROS 1 names (``/base_link``) match ROS 2 ones."""
+    return frame_id.lstrip('/') == expected.lstrip('/')

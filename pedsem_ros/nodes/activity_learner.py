@@ -50,6 +50,7 @@ from pedsem_ros.activity.workers import BACKENDS, shutdown_process_pool, warm_up
 from pedsem_ros.conversions.encoding import EncodingError, decode_completed_tracks, encode_grid_layers
 from pedsem_ros.conversions.markers import arrows, marker_array
 from pedsem_ros.conversions.occupancy import grid_to_occupancy_msg
+from pedsem_ros.conversions.time import same_frame
 from pedsem_ros.core.grid import GridGeometry, GridMap, MapFileError, load_map_server
 from pedsem_ros.core.tracks import Track, points_to_tracks
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
@@ -231,7 +232,7 @@ class ActivityLearnerNode(PedsemNode):
         return True
 
     def _on_tracks(self, msg: PointCloud2) -> None:
-        if msg.header.frame_id != self.params.map_frame:
+        if not same_frame(msg.header.frame_id, self.params.map_frame):
             self.count_error('wrong_frame', f'completed tracks in {msg.header.frame_id!r}, expected '
                                             f'{self.params.map_frame!r}')
             return

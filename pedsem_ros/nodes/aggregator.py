@@ -26,7 +26,7 @@ from sensor_msgs.msg import PointCloud2
 
 from pedsem_ros import topics
 from pedsem_ros.conversions.encoding import EncodingError, decode_tracks, encode_completed_tracks
-from pedsem_ros.conversions.time import time_msg_to_sec
+from pedsem_ros.conversions.time import same_frame, time_msg_to_sec
 from pedsem_ros.core.tracks import Track, tracks_to_points
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import STREAM_QOS, TRACKS_QOS
@@ -111,7 +111,7 @@ class AggregatorNode(PedsemNode):
         self._last_input_wall = time.monotonic()
         if self.store is None:          # shut down
             return
-        if msg.header.frame_id != self.params.map_frame:
+        if not same_frame(msg.header.frame_id, self.params.map_frame):
             self.count_error('wrong_frame', f'tracked pedestrians in {msg.header.frame_id!r}, expected '
                                             f'{self.params.map_frame!r}')
             return

@@ -28,7 +28,7 @@ from pedsem_ros import topics
 from pedsem_ros.conversions import cdr, markers
 from pedsem_ros.conversions.encoding import encode_detections
 from pedsem_ros.conversions.image import ImageError, image_to_array
-from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
+from pedsem_ros.conversions.time import same_frame, time_msg_to_sec, to_time_msg
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node, share_directory
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
 from pedsem_ros.perception.camera_verification import CameraError, CameraModel
@@ -331,7 +331,7 @@ class DetectorNode(PedsemNode):
 
     # ------------------------------------------------------------------ callbacks
     def _check_frame(self, frame_id: str, expected: str, what: str) -> bool:
-        if frame_id != expected:
+        if not same_frame(frame_id, expected):
             self.count_error('wrong_frame', f'{what} in frame {frame_id!r}, expected {expected!r}')
             return False
         return True

@@ -21,7 +21,7 @@ from sensor_msgs.msg import PointCloud2
 
 from pedsem_ros import topics
 from pedsem_ros.conversions.encoding import EncodingError, decode_tracks, encode_tracks
-from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
+from pedsem_ros.conversions.time import same_frame, time_msg_to_sec, to_time_msg
 from pedsem_ros.core.geometry import Pose2D, quaternion_to_yaw
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
@@ -39,6 +39,13 @@ _DROP_MESSAGES = {
     'stale_localisation': 'tracked message dropped: the latest localisation fix is older than max_localisation_age',
     'queue_full': 'tracked message dropped: the hold queue is full',
 }
+
+
+LOCALISATION_SOURCES = ('topic', 'odometry')
+
+
+def _localisation_source(value: str) -> str | None:
+    return None if value in LOCALISATION_SOURCES else f'localisation_source must be one of {LOCALISATION_SOURCES}'
 
 
 class GlobalFrameNode(PedsemNode):
@@ -67,6 +74,9 @@ class GlobalFrameNode(PedsemNode):
         Param('max_pending', 200, 'tracked messages held at most', min=1, max=100000, read_only=True),
         Param('idle_flush_time', 2.0, 'with no input for this long (wall time), held messages are decided, s',
               min=0.1, max=600.0),
+        Param('localisation_source', 'topic', "where the pose in the map frame comes from: 'topic' "
+              "(localization/pose) or 'odometry' (no localisation: the map frame is the odometry frame, "
+              'and the tracks drift as the odometry does)', validator=_localisation_source, read_only=True),
     )
 
     def __init__(self, **kwargs: Any) -> None:
@@ -77,8 +87,14 @@ class GlobalFrameNode(PedsemNode):
         self.published = 0
         self.pub = self.create_publisher(PointCloud2, topics.TRACKED_MAP, STREAM_QOS)
         self.create_subscription(Odometry, topics.ODOM, self._on_odometry, SENSOR_QOS, view=True)
-        self.create_subscription(PoseWithCovarianceStamped, topics.LOCALIZATION_POSE, self._on_localisation,
-                                 STREAM_QOS, view=True)
+        self._odometry_is_map = self.params.localisation_source == 'odometry'
+        self._next_odometry_fix = -math.inf
+        if self._odometry_is_map:
+            self.get_logger().warning(f'localisation_source is odometry: {self.params.map_frame} is '
+                                      f'{self.params.odom_frame}, and the tracks drift as the odometry does')
+        else:
+            self.create_subscription(PoseWithCovarianceStamped, topics.LOCALIZATION_POSE, self._on_localisation,
+                                     STREAM_QOS, view=True)
         self.create_subscription(PointCloud2, topics.TRACKED, self._on_tracks, STREAM_QOS, view=True)
         self._idle_timer = self.create_timer(0.25, self._on_idle_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -86,6 +102,7 @@ class GlobalFrameNode(PedsemNode):
         """Forget odometry, localisation and held messages (between replayed drives)."""
         self.core = GlobalFrameTransformer(**{k: getattr(self.params, k) for k in CORE_KEYS})
         self._reported = {}
+        self._next_odometry_fix = -math.inf
 
     # ------------------------------------------------------------------ callbacks
     def _on_odometry(self, msg: Odometry) -> None:
@@ -93,6 +110,12 @@ class GlobalFrameNode(PedsemNode):
         try:
             stamp, pose = odometry_pose(msg, self.params.odom_frame, self.params.base_frame)
             self.core.add_odometry(stamp, pose)
+            if self._odometry_is_map and stamp >= self._next_odometry_fix:
+                # map = odom: the odometry pose is the fix. One every quarter of
+                # max_localisation_age is enough for every held message, and keeps the fix history
+                # long (at the odometry's own rate it would cover seconds only).
+                self.core.add_localisation(stamp, pose)
+                self._next_odometry_fix = stamp + 0.25 * self.params.max_localisation_age
         except (OdometryMessageError, GlobalFrameError) as err:
             self.count_error(err.reason, str(err))
             return
@@ -100,7 +123,7 @@ class GlobalFrameNode(PedsemNode):
 
     def _on_localisation(self, msg: PoseWithCovarianceStamped) -> None:
         self._last_input_wall = time.monotonic()
-        if msg.header.frame_id != self.params.map_frame:
+        if not same_frame(msg.header.frame_id, self.params.map_frame):
             self.count_error('wrong_frame', f'localisation pose in {msg.header.frame_id!r}, expected '
                                             f'{self.params.map_frame!r}')
             return
@@ -130,7 +153,7 @@ class GlobalFrameNode(PedsemNode):
 
     def _on_tracks(self, msg: PointCloud2) -> None:
         self._last_input_wall = time.monotonic()
-        if msg.header.frame_id != self.params.odom_frame:
+        if not same_frame(msg.header.frame_id, self.params.odom_frame):
             self.count_error('wrong_frame', f'tracked pedestrians in {msg.header.frame_id!r}, expected '
                                             f'{self.params.odom_frame!r}')
             return

@@ -45,6 +45,7 @@ from pedsem_ros.conversions.occupancy import (
     occupancy_msg_to_grid,
     probability_to_occupancy_msg,
 )
+from pedsem_ros.conversions.time import same_frame
 from pedsem_ros.core.grid import GridMap
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import MAP_QOS
@@ -207,7 +208,7 @@ class SemanticMapperNode(PedsemNode):
 
     # ------------------------------------------------------------------ inputs
     def _on_road_grid(self, msg: OccupancyGrid) -> None:
-        if msg.header.frame_id != self.params.map_frame:
+        if not same_frame(msg.header.frame_id, self.params.map_frame):
             self.count_error('wrong_frame', f'road prior in {msg.header.frame_id!r}, expected {self.params.map_frame!r}')
             return
         if self.links is None:
@@ -222,7 +223,7 @@ class SemanticMapperNode(PedsemNode):
         self._recompute()
 
     def _on_activity(self, msg: PointCloud2) -> None:
-        if msg.header.frame_id != self.params.map_frame:
+        if not same_frame(msg.header.frame_id, self.params.map_frame):
             self.count_error('wrong_frame', f'activity layers in {msg.header.frame_id!r}, expected '
                                             f'{self.params.map_frame!r}')
             return

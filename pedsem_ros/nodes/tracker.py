@@ -23,7 +23,7 @@ from visualization_msgs.msg import MarkerArray
 from pedsem_ros import topics
 from pedsem_ros.conversions import markers
 from pedsem_ros.conversions.encoding import EncodingError, decode_detections, encode_tracks
-from pedsem_ros.conversions.time import time_msg_to_sec, to_time_msg
+from pedsem_ros.conversions.time import same_frame, time_msg_to_sec, to_time_msg
 from pedsem_ros.core.geometry import Pose2D, wrap_angle
 from pedsem_ros.core.pose_buffer import ExtrapolationError, PlanarPoseBuffer, PoseBufferError
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
@@ -56,7 +56,7 @@ class OdometryMessageError(ValueError):
 
 def odometry_pose(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[float, Pose2D]:
     """``(stamp s, pose of base_link in odom)`` of a ``nav_msgs/Odometry``, frames checked."""
-    if msg.header.frame_id != odom_frame or msg.child_frame_id != base_frame:
+    if not (same_frame(msg.header.frame_id, odom_frame) and same_frame(msg.child_frame_id, base_frame)):
         raise OdometryMessageError('wrong_frame', f'odometry is {msg.header.frame_id!r} -> {msg.child_frame_id!r}, '
                                                   f'expected {odom_frame!r} -> {base_frame!r}')
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
@@ -155,7 +155,7 @@ class TrackerNode(PedsemNode):
         self._drain()
 
     def _on_detections(self, msg: PointCloud2) -> None:
-        if msg.header.frame_id != self.params.base_frame:
+        if not same_frame(msg.header.frame_id, self.params.base_frame):
             self.count_error('wrong_frame', f'detections in {msg.header.frame_id!r}, expected '
                                             f'{self.params.base_frame!r}')
             return

@@ -216,6 +216,7 @@ def write_report(report: dict[str, Any], work: Path) -> None:
         f"- timings: playing the bags {report['timings'].get('play_s', 0):.1f} s, learning and mapping "
         f"{report['timings'].get('learn_and_map_s', 0):.1f} s",
     ]
+    lines += [f'- warning: {text}' for text in report.get('warnings', [])]
     if report.get('rejected_inputs'):
         lines.append('- rejected inputs: ' + '; '.join(f'{node}: ' + ', '.join(f'{k} {v}' for k, v in counts.items())
                                                       for node, counts in report['rejected_inputs'].items()))

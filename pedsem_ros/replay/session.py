@@ -110,6 +110,9 @@ class ReplayOptions:
     #: Strictly serial: the detector's engine in its node's process, and a wait after every
     #: message. Slower; the outputs are the same (a check of that, and a baseline for benches).
     serial: bool = False
+    #: The odometry frame is the map frame (no localisation): True, False, or None for "when the
+    #: sensor bags have no localisation topic" (then with a warning).
+    odometry_as_map: bool | None = None
 
 
 class _Progress:
@@ -160,6 +163,7 @@ class ReplaySession:
         self.plans: list[BagPlan] = []
         self.timings: dict[str, float] = {}
         self._track_ids: dict[tuple[int, int], int] = {}
+        self.warnings: list[str] = []   #: said in the final line and in report.json
         self.replayed_sim_s = 0.0  #: simulated seconds replayed so far (read by benchmarks' samplers)
         self.phase = 'setup'       #: 'setup', 'play', 'learn_and_map', 'done' (ditto)
 
@@ -199,6 +203,8 @@ class ReplaySession:
             'semantic_mapper': {'road_map_yaml': str(files['road_map']),
                                 'road_links_yaml': str(files['road_links'])},
         }
+        if role == 'global_frame' and self._odometry_as_map():
+            per_role['global_frame'] = {'localisation_source': 'odometry'}
         mine = per_role.setdefault(role, {})
         if role in ('detector', 'tracker') and not self.options.markers:
             # Display markers cost about a sixth of a sensor replay; the clouds they are drawn
@@ -217,12 +223,23 @@ class ReplaySession:
             values[name] = value
         return [Parameter(k, value=v) for k, v in values.items()]
 
+    def _odometry_as_map(self) -> bool:
+        """Whether the global frame takes the odometry frame as the map frame (see ReplayOptions)."""
+        if self.options.odometry_as_map is not None:
+            return self.options.odometry_as_map
+        return not any(topics.LOCALIZATION_POSE in {t.lstrip('/') for t in plan.types} for plan in self.plans)
+
     # ---- the run -----------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
         o = self.options
         started = time.monotonic()
         self.plans = plan_bags(o.bags, o.remap, o.mode)
         mode = self.plans[0].mode
+        if mode == 'sensors' and self._odometry_as_map():
+            self.warnings.append(
+                'no localisation: the odometry frame is the map frame, so the tracks and maps drift as the '
+                'odometry does' + ('' if o.odometry_as_map else f' (the bags have no {topics.LOCALIZATION_POSE}; '
+                                   'remap yours onto it, or pass --odometry-as-map to say so)'))
         if o.params_file is not None:
             from ..live import node_class
             try:
@@ -552,7 +569,8 @@ class ReplaySession:
     def _report(self, result: dict[str, Any], nodes: list[PedsemNode], mode: str, files: dict[str, Path | None],
                 work: Path, sim_seconds: float) -> dict[str, Any]:
         from .report import build_report, write_report
-        report = {'status': 'complete', **build_report(self, result, nodes, mode, files, work, sim_seconds)}
+        report = {'status': 'complete', 'warnings': list(self.warnings),
+                  **build_report(self, result, nodes, mode, files, work, sim_seconds)}
         write_report(report, work)
         return report
 
