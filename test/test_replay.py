@@ -451,5 +451,21 @@ def test_a_sensor_bag_without_localisation_maps_in_the_odometry_frame(tmp_path, 
     report = _report(out)
     assert report['warnings'] and 'no localisation' in report['warnings'][0]
     assert report['counts']['tracks_total'] >= 10
+    perception = report['perception']
+    with BagReader(root / 'bag') as bag:
+        scans = sum(1 for _ in bag.messages(topics={'scan'}, raw=True))
+    assert perception['detection_messages'] >= scans   # every scan (and cloud) gave its detections
+    assert perception['tracked_messages'] >= perception['map_frame_messages'] > 0
+    assert perception['completed_tracks_stored'] == report['counts']['tracks_total']
+    assert f"{perception['detection_messages']} detection, {perception['tracked_messages']} tracked" in captured.out
     rejected = report.get('rejected_inputs', {}).get('global_frame_node', {})
     assert 'no_localisation' not in rejected and 'stale_localisation' not in rejected, rejected
+
+
+def test_the_final_line_names_the_most_frequent_rejected_inputs():
+    from pedsem_ros.cli.main import _rejected_summary
+    report = {'rejected_inputs': {'detector_node': {'wrong_frame': 873, 'empty_scan': 2},
+                                  'tracker_node': {'out_of_order': 5, 'no_odometry': 1}}}
+    assert _rejected_summary(report) == ('; rejected: detector_node wrong_frame 873, tracker_node out_of_order 5, '
+                                         'detector_node empty_scan 2 (+1 more in report.json)')
+    assert _rejected_summary({'rejected_inputs': {}}) == ''

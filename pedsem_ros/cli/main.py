@@ -74,10 +74,30 @@ def _run_replay(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print('pedsem replay: interrupted; no output was written', file=sys.stderr)
         return 130
-    warnings = ''.join(f'; warning: {text}' for text in report.get('warnings', []))
     print(f"pedsem replay: wrote {args.out} ({report['counts']['tracks_total']} tracks, "
-          f"{report['timings']['total_s']:.1f} s){warnings}")
+          f"{report['timings']['total_s']:.1f} s){_perception_summary(report)}{_rejected_summary(report)}"
+          + ''.join(f'; warning: {text}' for text in report.get('warnings', [])))
     return EXIT_OK
+
+
+def _perception_summary(report: dict) -> str:
+    """``; 2250 detection messages, ...`` of a sensor replay's report, else empty."""
+    counts = report.get('perception')
+    if not counts:
+        return ''
+    return (f"; {counts['detection_messages']} detection, {counts['tracked_messages']} tracked and "
+            f"{counts['map_frame_messages']} map-frame messages, {counts['completed_tracks_stored']} tracks stored")
+
+
+def _rejected_summary(report: dict, top: int = 3) -> str:
+    """``; rejected: tracker_node out_of_order 3, ...``: the most frequent rejected inputs."""
+    rows = [(count, f'{node} {reason}') for node, reasons in report.get('rejected_inputs', {}).items()
+            for reason, count in reasons.items()]
+    if not rows:
+        return ''
+    rows.sort(key=lambda row: -row[0])
+    more = f' (+{len(rows) - top} more in report.json)' if len(rows) > top else ''
+    return '; rejected: ' + ', '.join(f'{name} {count}' for count, name in rows[:top]) + more
 
 
 def _add_live(subparsers: argparse._SubParsersAction) -> None:

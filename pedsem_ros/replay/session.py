@@ -571,6 +571,13 @@ class ReplaySession:
         from .report import build_report, write_report
         report = {'status': 'complete', 'warnings': list(self.warnings),
                   **build_report(self, result, nodes, mode, files, work, sim_seconds)}
+        if mode == 'sensors':   # how much made it through each stage
+            report['perception'] = {
+                'detection_messages': self.roles['detector'].processed,
+                'tracked_messages': self.roles['tracker'].processed,
+                'map_frame_messages': self.roles['global_frame'].published,
+                'completed_tracks_stored': self.roles['aggregator'].stored,
+            }
         write_report(report, work)
         return report
 
