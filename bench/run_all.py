@@ -30,6 +30,7 @@ BENCHMARKS: dict[str, tuple[list[str], bool]] = {
     'bench_semantics_pipeline': ([], True),
     'bench_message_codecs': ([], True),
     'bench_replay': ([], True),
+    'bench_live_delivery': (['--seconds', '20'], True),
     'bench_detection_speed': (['--leg-scans', str(SHARED / 'laser' / 'leg_training_scans'), '--eval-scans',
                                str(SHARED / 'laser' / 'person_following_outdoor_1'), '--sim-dataset',
                                str(ROOT / 'bags' / 'demo_campus')], False),

@@ -1,4 +1,4 @@
-"""``pedsem live``: every node in one process on a multi-threaded executor (the vehicle set-up).
+"""``pedsem live``: every node in one process on one executor (the vehicle set-up).
 
 Each node reads its section of the parameter file (``config/golf_cart.yaml`` documents the
 golf-cart stack: topic names, frames, extrinsics). On Ctrl-C (SIGINT) or SIGTERM the nodes are
@@ -61,6 +61,9 @@ def run_live(params_file: Path | None = None, node_names: Sequence[str] | None =
         graph.nodes[0].get_logger().info(f'pedsem live: running {", ".join(n.get_name() for n in graph.nodes)}')
 
     try:
-        return run_graph(classes, args, num_threads=threads, started=started)
+        # One thread by default: rclpy's MultiThreadedExecutor loses a third of the messages at the
+        # golf cart's sensor rates (bench/bench_live_delivery.py); the heavy work is in helpers.
+        return run_graph(classes, args, multithreaded=threads is not None and threads > 1, num_threads=threads,
+                         started=started)
     except GraphStartError as err:
         raise LiveError(f'cannot start the nodes: {err}') from err

@@ -104,7 +104,9 @@ def _add_live(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser('live', help='run every node in one process (on the vehicle)')
     p.add_argument('--params', type=Path, help='ROS parameter file with a section per node')
     p.add_argument('--nodes', nargs='+', help='run only these nodes (default: all six)')
-    p.add_argument('--threads', type=int, default=None, help='executor threads (default: CPU count)')
+    p.add_argument('--threads', type=int, default=None,
+                   help='executor threads (default: one, a single-threaded executor; with more, rclpy\'s '
+                        'multi-threaded executor loses messages at the sensors\' rates)')
     p.add_argument('ros_args', nargs=argparse.REMAINDER, help='further arguments after --ros-args')
     p.set_defaults(func=_run_live)
 

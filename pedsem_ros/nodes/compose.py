@@ -103,7 +103,7 @@ class GraphStartError(RuntimeError):
     """The nodes could not be made (a parameter, a model or a file); the message is one line."""
 
 
-def run_graph(factories: Sequence[NodeFactory], args: list[str], *, multithreaded: bool = True,
+def run_graph(factories: Sequence[NodeFactory], args: list[str], *, multithreaded: bool = False,
               num_threads: int | None = None, started: Callable[[NodeGraph], None] | None = None) -> int:
     """Body of ``pedsem live`` and of every node's ``main()``: init rclpy with ``args`` and without
     its signal handlers, make the nodes, spin until SIGINT/SIGTERM or shutdown, then flush them in
