@@ -428,22 +428,53 @@ def test_a_run_that_fails_after_playing_keeps_what_it_collected(small_dataset, t
 
 
 @pytest.mark.skipif(not (DEMO / 'bag' / 'metadata.yaml').exists(), reason='bundled demo bag missing')
-def test_a_sensor_bag_without_localisation_maps_in_the_odometry_frame(tmp_path, capfd):
-    """No localization/pose in the bag: the odometry frame becomes the map frame, automatically
-    and said so in the final line and the report; the tracks still come through."""
+def _first_minute(root: Path, leave_out: tuple[str, ...] = ()) -> Path:
+    """The bundled drive's first 60 s (without the camera and the topics ``leave_out``) with its
+    prior beside it, as a dataset in ``root``."""
     import shutil
 
     from pedsem_ros.bag import BagWriter
-    root = tmp_path / 'no_localisation'
     with BagReader(DEMO / 'bag') as bag, BagWriter(root / 'bag') as writer:
         start = None
         for message in bag.messages(raw=True):
             start = message.t_ns if start is None else start
             if message.t_ns - start > 60e9:
                 break
-            if message.topic not in ('localization/pose', 'camera/image_raw/compressed', 'camera/camera_info'):
+            if message.topic not in ('camera/image_raw/compressed', 'camera/camera_info', *leave_out):
                 writer.write_raw(message.topic, message.msgtype, message.msg, message.t_ns)
     shutil.copytree(DEMO / 'prior', root / 'prior')
+    return root
+
+
+def test_a_rerun_under_a_competing_cpu_load_gives_byte_identical_outputs(tmp_path):
+    """Replay takes no decision from wall time: with both cores kept busy by other processes the
+    same drive gives the same layers, activity grids, tracks and counts, byte for byte."""
+    root = _first_minute(tmp_path / 'minute')
+    quiet, loaded = tmp_path / 'quiet', tmp_path / 'loaded'
+    assert pedsem(['replay', str(root / 'bag'), '--out', str(quiet), '--quiet', '--no-record']) == 0
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(2)]
+    try:
+        assert pedsem(['replay', str(root / 'bag'), '--out', str(loaded), '--quiet', '--no-record']) == 0
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    assert _report(loaded)['counts'] == _report(quiet)['counts']
+    assert _report(loaded)['perception'] == _report(quiet)['perception']
+    for name in [*LAYERS, *(f'{layer}_probability' for layer in LAYERS)]:
+        assert (loaded / f'{name}.pgm').read_bytes() == (quiet / f'{name}.pgm').read_bytes(), name
+    assert (loaded / 'activity.npz').read_bytes() == (quiet / 'activity.npz').read_bytes()
+    with TrackStore(quiet / 'tracks.sqlite3') as a, TrackStore(loaded / 'tracks.sqlite3') as b:
+        tracks_a, tracks_b = list(a.iter_tracks()), list(b.iter_tracks())
+    assert len(tracks_a) == len(tracks_b) > 0
+    for x, y in zip(tracks_a, tracks_b):
+        assert np.array_equal(x.t, y.t) and np.array_equal(x.xy, y.xy)
+
+
+def test_a_sensor_bag_without_localisation_maps_in_the_odometry_frame(tmp_path, capfd):
+    """No localization/pose in the bag: the odometry frame becomes the map frame, automatically
+    and said so in the final line and the report; the tracks still come through."""
+    root = _first_minute(tmp_path / 'no_localisation', leave_out=('localization/pose',))
     out = tmp_path / 'out'
     assert pedsem(['replay', str(root / 'bag'), '--out', str(out), '--quiet', '--no-record']) == 0
     captured = capfd.readouterr()

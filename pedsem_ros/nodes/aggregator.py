@@ -75,8 +75,8 @@ class AggregatorNode(PedsemNode):
         Param('republish_on_new_subscriber', True, 'publish every stored track again when a subscriber joins'),
         Param('republish_batch_size', 20, 'tracks per message when republishing the store', min=1, max=10000),
         Param('republish_period', 0.05, 'seconds between two republished batches (wall time)', min=0.001, max=10.0),
-        Param('idle_flush_time', 5.0, 'with no input for this long (wall time) every open track is completed, s',
-              min=0.1, max=3600.0),
+        Param('idle_flush_time', 5.0, 'with no input for this long (wall time) every open track is completed, s '
+              '(0: never; replay sets 0 and completes the tracks at the end of each drive)', min=0.0, max=3600.0),
         Param('flush_on_shutdown', True, 'complete, store and publish the open tracks on a graceful shutdown'),
         Param('retry_period', 1.0, 'seconds between retries of a failed store write', min=0.01, max=600.0),
     )
@@ -165,7 +165,8 @@ class AggregatorNode(PedsemNode):
             self._last_retry = now
             pending, self._retry = self._retry, []
             self._complete(pending)
-        if self.core.open_track_ids and now - self._last_input_wall >= self.params.idle_flush_time:
+        idle = self.params.idle_flush_time
+        if idle > 0.0 and self.core.open_track_ids and now - self._last_input_wall >= idle:
             self._complete(self.core.flush())
         count = self.pub.get_subscription_count()
         if count > self._subscribers and self.params.republish_on_new_subscriber:

@@ -5,7 +5,8 @@ publishes ``pedestrians/tracked_map``. The logic (hold queue, ``T_map_odom`` fro
 fix, jump splitting) is :class:`pedsem_ros.perception.global_frame.GlobalFrameTransformer`.
 Messages held or dropped by the core are counted and logged here under the core's reasons.
 When no input has arrived for ``idle_flush_time`` seconds of wall time, the held messages are
-decided at once (released with the latest usable fix, or dropped).
+decided at once (released with the latest usable fix, or dropped); :meth:`GlobalFrameNode.flush`
+does the same on request (replay, at the end of each drive, with the idle flush off).
 """
 from __future__ import annotations
 
@@ -72,8 +73,8 @@ class GlobalFrameNode(PedsemNode):
         Param('odom_max_extrapolation', 0.05, 'how far a localisation stamp may lie beyond the odometry, s',
               min=0.0, max=1.0, read_only=True),
         Param('max_pending', 200, 'tracked messages held at most', min=1, max=100000, read_only=True),
-        Param('idle_flush_time', 2.0, 'with no input for this long (wall time), held messages are decided, s',
-              min=0.1, max=600.0),
+        Param('idle_flush_time', 2.0, 'with no input for this long (wall time), held messages are decided, s '
+              '(0: never; replay sets 0 and decides them at the end of each drive)', min=0.0, max=600.0),
         Param('localisation_source', 'topic', "where the pose in the map frame comes from: 'topic' "
               "(localization/pose) or 'odometry' (no localisation: the map frame is the odometry frame, "
               'and the tracks drift as the odometry does)', validator=_localisation_source, read_only=True),
@@ -169,8 +170,14 @@ class GlobalFrameNode(PedsemNode):
             return
         self._publish(self.core.process())
 
+    def flush(self) -> None:
+        """Decide every held message now (end of data): released with the latest usable fix, or
+        dropped, by the same rules as an idle flush."""
+        self._publish(self.core.process(force=True))
+
     def _on_idle_timer(self) -> None:
-        if self.core.pending and time.monotonic() - self._last_input_wall >= self.params.idle_flush_time:
+        idle = self.params.idle_flush_time
+        if idle > 0.0 and self.core.pending and time.monotonic() - self._last_input_wall >= idle:
             self._publish(self.core.process(force=True))
 
     # ------------------------------------------------------------------ output

@@ -193,8 +193,13 @@ class ReplaySession:
     def _overrides(self, role: str, cls: type[PedsemNode], work: Path, files: dict[str, Path | None]) -> list[Parameter]:
         """Parameters replay sets, by role: sim time, the work directory's store, the road prior,
         and one learning pass at the end instead of periodic relearning."""
+        # No decision from wall time: the idle flushes of the aggregator and the global frame
+        # (a live safeguard for a sensor outage) are off; replay completes the tracks and decides
+        # the held messages at the end of each drive, in data order.
         per_role: dict[str, dict[str, Any]] = {
+            'global_frame': {'idle_flush_time': 0.0},
             'aggregator': {'store_path': str(work / 'tracks.sqlite3'),
+                           'idle_flush_time': 0.0,
                            'republish_on_start': False,          # a fresh store: nothing to republish
                            'republish_on_new_subscriber': False},
             'activity_learner': {'road_map_yaml': str(files['road_map']),
@@ -204,7 +209,7 @@ class ReplaySession:
                                 'road_links_yaml': str(files['road_links'])},
         }
         if role == 'global_frame' and self._odometry_as_map():
-            per_role['global_frame'] = {'localisation_source': 'odometry'}
+            per_role['global_frame']['localisation_source'] = 'odometry'
         mine = per_role.setdefault(role, {})
         if role in ('detector', 'tracker') and not self.options.markers:
             # Display markers cost about a sixth of a sensor replay; the clouds they are drawn
@@ -509,9 +514,9 @@ class ReplaySession:
 
     def _end_of_drive(self, executor: Executor, quiescence: Quiescence) -> None:
         """The whole drive through the graph: the helper's last detections, the tracker's last
-        held ones, then the aggregator completes every live track."""
+        held ones, the global frame's held ones, then the aggregator completes every live track."""
         quiescence.wait(executor, timeout=self.options.stall_timeout)
-        for role in ('tracker', 'aggregator'):
+        for role in ('tracker', 'global_frame', 'aggregator'):
             _call_hook(self.roles[role], 'flush')
             quiescence.wait(executor, timeout=self.options.stall_timeout)
 
