@@ -37,7 +37,10 @@ tracker_node:
     odom_buffer_duration: 10.0
     # at the end of data (flush), how far a held detection stamp may lie beyond the odometry, s [0.0 .. 1.0]
     odom_max_extrapolation: 0.05
-    # detection messages held while the odometry catches up [1 .. 1000]
-    max_held_detections: 10
+    # detection messages held (for the reorder window and while the odometry catches up) [1 .. 10000]
+    max_held_detections: 50
+    # detections of several sensors are put in stamp order when they arrive at most this far
+    # behind a newer one, s (message time; 0: one sensor, no wait) [0.0 .. 5.0]
+    reorder_window: 0.2
     # publish pedestrians/track_markers for RViz
     publish_markers: true

@@ -90,5 +90,7 @@ def test_garbage_on_every_topic_is_counted_and_every_node_goes_on(graph, ros):
         odom_pub.publish(odom_msg(1.0 + 0.1 * k, Pose2D(0.1 * k, 0.0, 0.0)))
         assert ros.spin_until(lambda: tracker.odometry.newest is not None
                               and tracker.odometry.newest >= 1.0 + 0.1 * k - 1e-9, timeout=5)
+    # the second detection message, a reorder window later, releases the first
     det_pub.publish(det_msg(1.05, [[3.0, 1.0]]))
+    det_pub.publish(det_msg(1.05 + tracker.params.reorder_window, [[3.0, 1.1]]))
     assert ros.spin_until(lambda: tracker.processed > processed, timeout=5)

@@ -152,7 +152,8 @@ def test_bag_through_detector_tracker_global_frame_aggregator(ros, bag_messages,
     detector = ros.add(DetectorNode(context=ros.context, parameter_overrides=[
         Parameter('use_point_cloud', value=False), Parameter('use_camera', value=False),
         Parameter('leg_model_path', value=str(models))]))
-    tracker = ros.add(TrackerNode(context=ros.context))
+    tracker = ros.add(TrackerNode(context=ros.context, parameter_overrides=[  # one sensor: the laser
+        Parameter('reorder_window', value=0.0)]))
     # wall-clock idle flushes well above any stall of the replay on a loaded machine
     gf = ros.add(GlobalFrameNode(context=ros.context, parameter_overrides=[Parameter('idle_flush_time', value=3.0)]))
     agg = ros.add(AggregatorNode(context=ros.context, parameter_overrides=[

@@ -89,10 +89,12 @@ def _warm_up_odometry(ros, pub, condition, timeout=5.0):
 
 
 T0 = 1.0
+#: These tests feed one detection source: no reorder window (each message is fused on arrival).
+ONE_SENSOR = Parameter('reorder_window', value=0.0)
 
 
 def test_tracker_node_tracks_in_odom_with_ego_motion(ros):
-    tracker = ros.add(TrackerNode(context=ros.context))
+    tracker = ros.add(TrackerNode(context=ros.context, parameter_overrides=[ONE_SENSOR]))
     helper = ros.node('helper')
     pub_odom = helper.create_publisher(Odometry, topics.ODOM, SENSOR_QOS)
     pub_det = helper.create_publisher(PointCloud2, topics.DETECTIONS, STREAM_QOS)
@@ -129,7 +131,7 @@ def test_tracks_do_not_depend_on_whether_detections_or_odometry_arrive_first(ros
     scene = Scene()
     outputs = []
     for detections_first in (False, True):
-        tracker = TrackerNode(context=ros.context, parameter_overrides=[Parameter('publish_markers', value=False)])
+        tracker = TrackerNode(context=ros.context, parameter_overrides=[Parameter('publish_markers', value=False), ONE_SENSOR])
         sent = []
         tracker.pub_tracks.publish = sent.append
         tracker._on_odometry(odom_msg(T0 - 0.02, scene.vehicle_odom(-0.02)))
@@ -161,7 +163,7 @@ def _bad_cloud(frame='base_link'):
 
 
 def test_tracker_node_counts_bad_input_and_keeps_going(ros):
-    tracker = ros.add(TrackerNode(context=ros.context))
+    tracker = ros.add(TrackerNode(context=ros.context, parameter_overrides=[ONE_SENSOR]))
     helper = ros.node('helper')
     pub_odom = helper.create_publisher(Odometry, topics.ODOM, SENSOR_QOS)
     pub_det = helper.create_publisher(PointCloud2, topics.DETECTIONS, STREAM_QOS)
@@ -194,7 +196,7 @@ def test_tracker_node_counts_bad_input_and_keeps_going(ros):
 def test_tracker_global_frame_aggregator_chain(ros, tmp_path):
     """Detections -> tracker -> global frame -> aggregator: completed tracks in map match the walkers."""
     store = tmp_path / 'tracks.sqlite'
-    tracker = ros.add(TrackerNode(context=ros.context))
+    tracker = ros.add(TrackerNode(context=ros.context, parameter_overrides=[ONE_SENSOR]))
     gf = ros.add(GlobalFrameNode(context=ros.context))
     agg = ros.add(AggregatorNode(context=ros.context, parameter_overrides=[
         Parameter('store_path', value=str(store)), Parameter('min_points', value=10)]))
@@ -243,7 +245,7 @@ def test_ros1_frame_names_are_the_same_frames(ros):
     from pedsem_ros.conversions.time import same_frame
     assert same_frame('/base_link', 'base_link') and same_frame('odom', '/odom')
     assert not same_frame('/base_footprint', 'base_link')
-    tracker = TrackerNode(context=ros.context, parameter_overrides=[Parameter('publish_markers', value=False)])
+    tracker = TrackerNode(context=ros.context, parameter_overrides=[Parameter('publish_markers', value=False), ONE_SENSOR])
     sent = []
     tracker.pub_tracks.publish = sent.append
     for k in range(3):
@@ -251,3 +253,54 @@ def test_ros1_frame_names_are_the_same_frames(ros):
     tracker._on_detections(det_msg(T0 + 0.05, [[3.0, 1.0]], frame='/base_link'))
     assert tracker.error_counts == {} and tracker.processed == 1 and len(sent) == 1
     tracker.destroy_node()
+
+
+def _two_sensor_stream(scene, seconds=6.0):
+    """Detections of a 20 Hz laser (stamped when they arrive) and a 10 Hz LIDAR (stamped at the
+    start of its revolution, arriving 0.15 s later: one period plus detection), in arrival order,
+    with 50 Hz odometry; ``[(kind, msg)]``."""
+    events = []
+    for k in range(int(seconds * 50)):
+        t = 0.02 * k
+        events.append((t, 0, 'odom', odom_msg(T0 + t, scene.vehicle_odom(t))))
+    for k in range(int(seconds * 20)):
+        t = 0.05 * k + 0.001
+        events.append((t, 1, 'det', det_msg(T0 + t, scene.walkers_base(t))))
+    for k in range(int(seconds * 10) - 2):
+        t = 0.1 * k + 0.03
+        events.append((t + 0.15, 2, 'det', det_msg(T0 + t, scene.walkers_base(t))))
+    events.sort(key=lambda e: (e[0], e[1]))
+    return [(kind, msg) for _, _, kind, msg in events]
+
+
+@pytest.mark.parametrize('window', [0.2, 0.0])
+def test_laser_and_lidar_detections_are_fused_in_stamp_order(ros, window):
+    """The LIDAR's detections arrive after laser detections stamped later: within the reorder
+    window they are all fused, in stamp order; without it about one LIDAR message in two is
+    dropped as out of order."""
+    scene = Scene()
+    tracker = TrackerNode(context=ros.context, parameter_overrides=[
+        Parameter('publish_markers', value=False), Parameter('reorder_window', value=window)])
+    sent = []
+    tracker.pub_tracks.publish = sent.append
+    stream = _two_sensor_stream(scene)
+    n_detections = sum(kind == 'det' for kind, _ in stream)
+    for kind, msg in stream:
+        (tracker._on_odometry if kind == 'odom' else tracker._on_detections)(msg)
+    tracker.flush()
+    stamps = [decode_tracks_stamp(m) for m in sent]
+    assert stamps == sorted(stamps)
+    if window > 0:
+        assert tracker.error_counts == {}
+        assert tracker.processed == len(sent) == n_detections
+    else:
+        assert tracker.error_counts.get('out_of_order', 0) >= 20
+        assert tracker.processed == n_detections - tracker.error_counts['out_of_order']
+    tracker.destroy_node()
+
+
+def decode_tracks_stamp(serialized) -> float:
+    """Header stamp (s) of a serialized tracked-pedestrians message."""
+    from rclpy.serialization import deserialize_message
+    msg = serialized if isinstance(serialized, PointCloud2) else deserialize_message(bytes(serialized), PointCloud2)
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec

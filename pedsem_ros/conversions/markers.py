@@ -10,7 +10,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.geometry import yaw_to_quaternion
 
-__all__ = ['delete_all', 'sphere_list', 'arrows', 'cylinders', 'texts', 'line_strips', 'color']
+__all__ = ['delete_all', 'sphere_list', 'arrows', 'cylinders', 'texts', 'color']
 
 
 def color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
@@ -91,20 +91,6 @@ def texts(positions: np.ndarray, labels: Sequence[str], frame_id: str, stamp=Non
         m.pose.orientation.w = 1.0
         m.scale.z = size
         m.color = color(1.0, 1.0, 1.0, 1.0)
-        out.append(m)
-    return out
-
-
-def line_strips(polylines: Sequence[np.ndarray], frame_id: str, stamp=None, ns: str = 'lines', width: float = 0.05,
-                rgba: Sequence[float] = (0.2, 0.8, 0.2, 0.8), first_id: int = 0) -> list[Marker]:
-    """One LINE_STRIP marker per ``(n, 2)`` polyline."""
-    out = []
-    for i, line in enumerate(polylines):
-        m = Marker(header=_header(frame_id, stamp), ns=ns, id=first_id + i, type=Marker.LINE_STRIP, action=Marker.ADD)
-        m.pose.orientation.w = 1.0
-        m.scale.x = width
-        m.color = color(*rgba)
-        m.points = [Point(x=float(p[0]), y=float(p[1]), z=0.0) for p in np.asarray(line).reshape(-1, 2)]
         out.append(m)
     return out
 

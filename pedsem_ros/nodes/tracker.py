@@ -6,12 +6,14 @@ moved into ``odom`` with the odometry pose interpolated at its stamp and fused b
 :class:`pedsem_ros.perception.tracking.MultiTargetTracker`. A detection message whose stamp the
 odometry has not reached yet waits (at most ``max_held_detections`` messages) for the odometry;
 the pose is always interpolated, never extrapolated, so the tracks do not depend on which of
-the two arrived first. :meth:`TrackerNode.flush` (end of data) extrapolates the last ones by up
-to ``odom_max_extrapolation``.
+the two arrived first. Detections of several sensors (laser, LIDAR) are fused in stamp order:
+each message waits until one stamped ``reorder_window`` later has arrived
+(:class:`pedsem_ros.core.reorder.ReorderBuffer`), and one that arrives later than that behind a
+newer one is counted ``out_of_order``. :meth:`TrackerNode.flush` (end of data) releases the held
+ones, extrapolating the odometry by up to ``odom_max_extrapolation``.
 """
 from __future__ import annotations
 
-import collections
 import math
 from typing import Any
 
@@ -26,6 +28,7 @@ from pedsem_ros.conversions.encoding import EncodingError, decode_detections, en
 from pedsem_ros.conversions.time import same_frame, time_msg_to_sec, to_time_msg
 from pedsem_ros.core.geometry import Pose2D, wrap_angle
 from pedsem_ros.core.pose_buffer import ExtrapolationError, PlanarPoseBuffer, PoseBufferError
+from pedsem_ros.core.reorder import ReorderBuffer
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
 from pedsem_ros.perception.tracking import (
@@ -111,7 +114,14 @@ class TrackerNode(PedsemNode):
         Param('odom_max_extrapolation', 0.05, 'at the end of data (flush), how far a held detection stamp '
               'may lie beyond the odometry, s',
               min=0.0, max=1.0),
-        Param('max_held_detections', 10, 'detection messages held while the odometry catches up', min=1, max=1000),
+        Param('max_held_detections', 50, 'detection messages held (for the reorder window and while the '
+              'odometry catches up)', min=1, max=10000),
+        # 0.2 s: a 10 Hz spinning LIDAR stamps a revolution when it starts and publishes it one
+        # period (0.1 s) later, and detection takes up to about one more period; a laser scan
+        # stamped meanwhile arrives first. With a single sensor, 0 adds no latency.
+        Param('reorder_window', 0.2, 'detections of several sensors are put in stamp order when they arrive '
+              'at most this far behind a newer one, s (message time; 0: one sensor, no wait)',
+              min=0.0, max=5.0, read_only=True),
         Param('publish_markers', True, 'publish pedestrians/track_markers for RViz'),
     )
 
@@ -122,7 +132,8 @@ class TrackerNode(PedsemNode):
         self.odometry = PlanarPoseBuffer(max_duration=self.params.odom_buffer_duration,
                                           max_extrapolation=self.params.odom_max_extrapolation,
                                           capacity=max(64, int(self.params.odom_buffer_duration * 200)))
-        self._held: collections.deque[tuple[float, np.ndarray]] = collections.deque()
+        self._held: ReorderBuffer[np.ndarray] = ReorderBuffer(self.params.reorder_window,
+                                                              capacity=self.params.max_held_detections)
         self.processed = 0
         self.pub_tracks = self.create_publisher(PointCloud2, topics.TRACKED, STREAM_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, topics.TRACK_MARKERS, STREAM_QOS)
@@ -165,14 +176,14 @@ class TrackerNode(PedsemNode):
             self.count_error('bad_encoding', str(err))
             return
         stamp = time_msg_to_sec(msg.header.stamp)
-        if self._held and stamp < self._held[-1][0]:
-            self.count_error('out_of_order', f'detections at {stamp:.3f} s are older than held ones')
+        if not self._held.push(stamp, detections):
+            self.count_error('out_of_order', f'detections at {stamp:.3f} s arrived more than reorder_window '
+                                             f'behind newer ones ({self._held.released_until:.3f} s)')
             return
-        self._held.append((stamp, detections))
-        while len(self._held) > self.params.max_held_detections:
-            old_stamp, _ = self._held.popleft()
-            self.count_error('no_odometry', f'no odometry reached the detections at {old_stamp:.3f} s')
         self._drain()
+        while len(self._held) > self.params.max_held_detections:
+            old_stamp, _ = self._held.pop_oldest()
+            self.count_error('no_odometry', f'no odometry reached the detections at {old_stamp:.3f} s')
 
     def flush(self) -> None:
         """Process the held detections the odometry nearly covers (end of data): at most
@@ -183,22 +194,24 @@ class TrackerNode(PedsemNode):
         """Process the held detections (as :meth:`flush`); those the odometry never reached are
         counted as lost (``no_odometry``)."""
         self.flush()
-        while self._held:
-            stamp, _ = self._held.popleft()
+        for stamp, _ in self._held.pop_all():
             self.count_error('no_odometry', f'shutdown: no odometry reached the detections at {stamp:.3f} s')
 
-    def _drain(self, extrapolation: float = 0.0) -> None:
-        """Process held detection messages in order, as far as the odometry covers them.
+    def _drain(self, extrapolation: float | None = None) -> None:
+        """Process held detection messages in stamp order, as far as the odometry covers them
+        (and, unless ``extrapolation`` is given at the end of data, the reorder window).
 
         A message waits until odometry at or after its stamp has arrived, so the pose is always
         interpolated: its result does not depend on whether the detections or the odometry came
         first (live, a detector in a helper process, or a replay that lets it run ahead)."""
-        while self._held:
-            stamp, detections = self._held[0]
-            newest = self.odometry.newest
-            if newest is None or stamp > newest + extrapolation:
-                return
-            self._held.popleft()
+        newest = self.odometry.newest
+        if newest is None:
+            return
+        if extrapolation is None:
+            ready = self._held.pop_ready(until=newest)
+        else:
+            ready = self._held.pop_all(until=newest + extrapolation)
+        for stamp, detections in ready:
             try:
                 pose = self.odometry.lookup(stamp)
             except ExtrapolationError as err:
