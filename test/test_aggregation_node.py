@@ -75,7 +75,7 @@ def test_restart_republishes_the_store_to_a_late_joiner(ros, tmp_path):
     ros.executor.remove_node(first)
     first.destroy_node()
     second = _node(ros, store, republish_batch_size=2)
-    ros.spin_for(0.5)                          # republished on start, before anyone listens
+    assert ros.spin_until(lambda: not second.republishing)   # republished on start, before anyone listens
     late = Collector()
     helper.create_subscription(PointCloud2, topics.COMPLETED_TRACKS, late, TRACKS_QOS)
     assert ros.spin_until(lambda: _ids(late) == [1, 2, 3, 4, 5] and not second.republishing, timeout=5.0)

@@ -219,8 +219,12 @@ def test_bag_through_detector_tracker_global_frame_aggregator(ros, bag_messages,
     # the input stops: the global frame decides what it holds, the aggregator completes the rest
     assert ros.spin_until(lambda: gf.core.pending == 0 and not agg.core.open_track_ids and not agg.republishing,
                           timeout=15.0)
-    ros.spin_for(0.3)
-    tracks = {tr.track_id: tr for m in completed.messages for tr in points_to_tracks(decode_completed_tracks(m))}
+
+    def received():
+        return {tr.track_id: tr for m in completed.messages for tr in points_to_tracks(decode_completed_tracks(m))}
+
+    assert ros.spin_until(lambda: len(received()) == len(agg.store))   # every stored track delivered
+    tracks = received()
     assert len(tracks) >= 10 and len(agg.store) == len(tracks)
     res = completed_track_errors(list(tracks.values()), gt_map, threshold=5.0, max_offset=1e-3)
     summary = res.summary()
