@@ -27,7 +27,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pedsem_ros.core.geometry import Pose2D  # noqa: E402
-from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states, synthetic_scenario  # noqa: E402
+from pedsem_ros.evaluation.tracking_data import synthetic_scenario  # noqa: E402
+from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states  # noqa: E402
 from pedsem_ros.perception.aggregation import TrackAggregator  # noqa: E402
 from pedsem_ros.perception.global_frame import transform_track_rows  # noqa: E402
 from pedsem_ros.perception.tracking import MultiTargetTracker, base_to_odom  # noqa: E402

@@ -20,7 +20,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states, load_obsmat  # noqa: E402
+from pedsem_ros.evaluation.tracking_data import load_obsmat  # noqa: E402
+from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states  # noqa: E402
 from pedsem_ros.perception.tracking import MultiTargetTracker  # noqa: E402
 
 SCENES = ('eth_seq_eth', 'eth_seq_hotel', 'ucy_zara01')

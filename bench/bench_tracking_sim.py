@@ -31,11 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pedsem_ros.core.geometry import Pose2D  # noqa: E402
 from pedsem_ros.core.pose_buffer import PlanarPoseBuffer  # noqa: E402
-from pedsem_ros.evaluation.tracking_metrics import (  # noqa: E402
-    completed_track_errors,
-    evaluate_mot,
-    pair_frames_by_stamp,
-)
+from pedsem_ros.evaluation.track_errors import completed_track_errors  # noqa: E402
+from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, pair_frames_by_stamp  # noqa: E402
 from pedsem_ros.perception.aggregation import TrackAggregator  # noqa: E402
 from pedsem_ros.perception.global_frame import GlobalFrameTransformer  # noqa: E402
 from pedsem_ros.perception.tracking import MultiTargetTracker, base_to_odom  # noqa: E402

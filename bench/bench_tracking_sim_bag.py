@@ -36,11 +36,8 @@ from pedsem_ros.conversions.encoding import decode_ground_truth  # noqa: E402
 from pedsem_ros.conversions.time import time_msg_to_sec  # noqa: E402
 from pedsem_ros.core.geometry import Pose2D, quaternion_to_yaw  # noqa: E402
 from pedsem_ros.core.pose_buffer import PlanarPoseBuffer
-from pedsem_ros.evaluation.tracking_metrics import (  # noqa: E402
-    completed_track_errors,
-    evaluate_mot,
-    pair_frames_by_stamp,
-)
+from pedsem_ros.evaluation.track_errors import completed_track_errors  # noqa: E402
+from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, pair_frames_by_stamp  # noqa: E402
 from pedsem_ros.perception.aggregation import TrackAggregator  # noqa: E402
 from pedsem_ros.perception.detector import DetectionEngine, LaserDetectorParams, LaserPersonDetector  # noqa: E402
 from pedsem_ros.perception.global_frame import GlobalFrameTransformer  # noqa: E402

@@ -33,7 +33,7 @@ from pedsem_ros.conversions.time import time_msg_to_sec
 from pedsem_ros.core.geometry import Pose2D, quaternion_to_yaw
 from pedsem_ros.core.pose_buffer import PlanarPoseBuffer
 from pedsem_ros.core.tracks import points_to_tracks
-from pedsem_ros.evaluation.tracking_metrics import completed_track_errors
+from pedsem_ros.evaluation.track_errors import completed_track_errors
 from pedsem_ros.nodes.aggregator import AggregatorNode
 from pedsem_ros.nodes.detector import DetectorNode
 from pedsem_ros.nodes.global_frame import GlobalFrameNode

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states, synthetic_scenario
+from pedsem_ros.evaluation.tracking_data import synthetic_scenario
+from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states
 from pedsem_ros.perception.tracking import (
     STATUS_CONFIRMED,
     STATUS_ENDED,

@@ -78,7 +78,8 @@ def test_threshold_and_empty_inputs():
 
 def test_pair_frames_by_stamp_and_completed_track_errors():
     from pedsem_ros.core.tracks import Track
-    from pedsem_ros.evaluation.tracking_metrics import completed_track_errors, pair_frames_by_stamp
+    from pedsem_ros.evaluation.track_errors import completed_track_errors
+    from pedsem_ros.evaluation.tracking_metrics import pair_frames_by_stamp
     gt = [(0.1 * k, np.array([1, 2]), np.array([[0.1 * k, 0.0], [0.0, 5.0]])) for k in range(10)]
     hyp = [(0.1 * k + 0.001, np.array([7]), np.array([[0.1 * k, 0.2]])) for k in range(0, 10, 2)]
     hyp.append((5.0, np.array([7]), np.array([[0.0, 0.0]])))          # no ground truth near 5 s

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states, load_obsmat
+from pedsem_ros.evaluation.tracking_data import load_obsmat
+from pedsem_ros.evaluation.tracking_metrics import evaluate_mot, frames_from_states
 from pedsem_ros.perception.tracking import MultiTargetTracker
 
 

@@ -14,8 +14,8 @@
 Positions are 2D, in one common frame (``map`` for the simulator's ground truth), in metres.
 A "frame" is one instant at which both ground truth and hypotheses are given.
 
-The module also builds synthetic walking scenarios for tests and benchmarks
-(:func:`synthetic_scenario`).
+Synthetic walking scenarios and the ETH/UCY loader are in :mod:`.tracking_data`; the position
+errors of completed tracks in :mod:`.track_errors`.
 """
 from __future__ import annotations
 
@@ -26,8 +26,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ['Frame', 'MOTResult', 'evaluate_mot', 'Scenario', 'synthetic_scenario', 'frames_from_states',
-           'pair_frames_by_stamp', 'nearest_stamp', 'TrackPositionErrors', 'completed_track_errors', 'load_obsmat']
+__all__ = ['Frame', 'MOTResult', 'evaluate_mot', 'frames_from_states', 'pair_frames_by_stamp', 'nearest_stamp']
 
 
 @dataclasses.dataclass
@@ -199,75 +198,6 @@ def evaluate_mot(frames: Iterable[Frame], threshold: float = 0.5) -> MOTResult:
         gt_tracks=len(gts), hyp_tracks=len(hyps))
 
 
-# ---------------------------------------------------------------------- synthetic scenarios
-@dataclasses.dataclass
-class Scenario:
-    """Synthetic walkers seen from a moving vehicle, frame by frame.
-
-    Attributes:
-        t: frame stamps, s, shape ``(n_frames,)``.
-        vehicle: pose of ``base_link`` in ``odom`` per frame ``(x, y, yaw)``, shape ``(n_frames, 3)``.
-        gt: per frame, ``(ids, xy_odom)`` of the people visible to the sensor.
-        detections_base: per frame, detections in ``base_link``, shape ``(k, 2)``.
-        confidence: per frame, confidences of those detections, shape ``(k,)``.
-    """
-
-    t: np.ndarray
-    vehicle: np.ndarray
-    gt: list[tuple[np.ndarray, np.ndarray]]
-    detections_base: list[np.ndarray]
-    confidence: list[np.ndarray]
-
-
-def synthetic_scenario(seed: int, *, n_people: int = 8, duration: float = 20.0, rate: float = 12.5,
-                       noise_std: float = 0.08, p_detect: float = 0.9, clutter_rate: float = 0.5,
-                       sensor_range: float = 25.0, vehicle_speed: float = 2.0,
-                       vehicle_yaw_rate: float = 0.05) -> Scenario:
-    """People walking straight lines at 0.8-1.6 m/s, seen from a vehicle on a gentle curve.
-
-    Detections (in ``base_link``) are the true positions plus Gaussian noise ``noise_std`` (m),
-    each missed with probability ``1 - p_detect``; ``clutter_rate`` false detections per frame
-    (Poisson) are spread over the sensor's range. Everything is drawn from ``seed``.
-    """
-    rng = np.random.default_rng(seed)
-    n_frames = int(round(duration * rate))
-    t = np.arange(n_frames) / rate
-    yaw = vehicle_yaw_rate * t
-    if abs(vehicle_yaw_rate) > 1e-12:
-        vx_ = vehicle_speed / vehicle_yaw_rate * np.sin(yaw)
-        vy_ = vehicle_speed / vehicle_yaw_rate * (1.0 - np.cos(yaw))
-    else:
-        vx_, vy_ = vehicle_speed * t, np.zeros_like(t)
-    vehicle = np.column_stack([vx_, vy_, yaw])
-    centre = vehicle[n_frames // 2, :2]
-    starts = centre + rng.uniform(-15.0, 15.0, size=(n_people, 2))
-    heading = rng.uniform(-math.pi, math.pi, n_people)
-    speed = rng.uniform(0.8, 1.6, n_people)
-    t_on = rng.uniform(0.0, 0.4 * duration, n_people)
-    t_off = t_on + rng.uniform(0.4 * duration, 0.8 * duration, n_people)
-    vel = np.column_stack([speed * np.cos(heading), speed * np.sin(heading)])
-    gt, dets, confs = [], [], []
-    for k in range(n_frames):
-        alive = (t[k] >= t_on) & (t[k] <= t_off)
-        pos = starts + vel * (t[k] - 0.5 * duration)
-        x0, y0, th = vehicle[k]
-        c, s = math.cos(th), math.sin(th)
-        rel = pos - [x0, y0]
-        base = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
-        visible = alive & (np.hypot(base[:, 0], base[:, 1]) < sensor_range)
-        ids = np.flatnonzero(visible)
-        gt.append((ids + 1, pos[ids]))
-        seen = ids[rng.random(len(ids)) < p_detect]
-        d = base[seen] + rng.normal(0.0, noise_std, size=(len(seen), 2))
-        n_clutter = rng.poisson(clutter_rate)
-        r = rng.uniform(1.0, sensor_range, n_clutter)
-        a = rng.uniform(-math.pi, math.pi, n_clutter)
-        clutter = np.column_stack([r * np.cos(a), r * np.sin(a)])
-        dets.append(np.concatenate([d, clutter]))
-        confs.append(np.concatenate([rng.uniform(0.7, 1.0, len(seen)), rng.uniform(0.5, 0.9, n_clutter)]))
-    return Scenario(t=t, vehicle=vehicle, gt=gt, detections_base=dets, confidence=confs)
-
-
 def frames_from_states(gt: Sequence[tuple[np.ndarray, np.ndarray]], states: Sequence[np.ndarray],
                        confirmed_only: bool = True, updated_only: bool = False) -> list[Frame]:
     """Pair per-frame ground truth with per-frame tracker output (``TRACK_STATE_DTYPE`` rows).
@@ -290,34 +220,6 @@ def frames_from_states(gt: Sequence[tuple[np.ndarray, np.ndarray]], states: Sequ
         st = st[keep]
         out.append(Frame(ids, xy, st['track_id'].astype(np.int64), np.column_stack([st['x'], st['y']])))
     return out
-
-
-def load_obsmat(path) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-    """Real pedestrian trajectories from an ETH/UCY ``obsmat.txt`` (OpenTraj layout).
-
-    Rows are ``frame ped_id pos_x pos_z pos_y v_x v_z v_y`` (m, m/s) sampled every 0.4 s.
-    Returns ``(stamps s, [(ids, xy m)] per sample)``, with empty samples where no one is
-    annotated, so that time advances evenly.
-    """
-    a = np.loadtxt(path, ndmin=2)
-    if a.shape[1] < 5:
-        raise ValueError(f'{path}: expected at least 5 columns, got {a.shape[1]}')
-    a = a[np.argsort(a[:, 0], kind='stable')]
-    frames, starts = np.unique(a[:, 0], return_index=True)
-    step = float(np.min(np.diff(frames))) if len(frames) > 1 else 1.0
-    frame_t = 0.4 * (frames - frames[0]) / step        # the frame numbers are not always on one grid
-    ends = np.r_[starts[1:], len(a)]
-    stamps: list[float] = []
-    samples: list[tuple[np.ndarray, np.ndarray]] = []
-    empty = (np.zeros(0, dtype=np.int64), np.zeros((0, 2)))
-    for k, (t0, i, j) in enumerate(zip(frame_t, starts, ends)):
-        if k:                                            # empty samples in the gaps, every 0.4 s
-            for tg in np.arange(stamps[-1] + 0.4, t0 - 0.2, 0.4):
-                stamps.append(float(tg))
-                samples.append(empty)
-        stamps.append(float(t0))
-        samples.append((a[i:j, 1].astype(np.int64), a[i:j][:, [2, 4]]))
-    return np.array(stamps), samples
 
 
 # ---------------------------------------------------------------------- ground truth from bags
@@ -356,83 +258,3 @@ def nearest_stamp(stamps: np.ndarray, t: float, max_offset: float) -> int | None
     cands = [j for j in (i - 1, i) if 0 <= j < len(stamps)]
     j = min(cands, key=lambda k: abs(stamps[k] - t))
     return j if abs(stamps[j] - t) <= max_offset else None
-
-
-@dataclasses.dataclass
-class TrackPositionErrors:
-    """Position errors of completed tracks against the person each one follows.
-
-    Attributes:
-        errors: every observation's distance to its person's true position, m.
-        per_track_median: median error of each evaluated track, m.
-        purity: per track, the fraction of observations whose nearest true person (within the
-            threshold) is the track's person.
-        matched_person: per track, the ground-truth id it follows (-1 if none within the threshold).
-        unmatched_points: observations with no ground-truth frame within ``max_offset``.
-    """
-
-    errors: np.ndarray
-    per_track_median: np.ndarray
-    purity: np.ndarray
-    matched_person: np.ndarray
-    unmatched_points: int
-
-    def summary(self) -> dict:
-        """Median, 95th percentile and maximum of the errors (m), and the median purity."""
-        e = self.errors
-        return {'points': int(len(e)), 'tracks': int(len(self.per_track_median)),
-                'median_m': float(np.median(e)) if len(e) else float('nan'),
-                'p95_m': float(np.percentile(e, 95)) if len(e) else float('nan'),
-                'max_m': float(e.max()) if len(e) else float('nan'),
-                'median_purity': float(np.median(self.purity)) if len(self.purity) else float('nan')}
-
-
-def completed_track_errors(tracks: Sequence, gt: Sequence[tuple[float, np.ndarray, np.ndarray]],
-                           threshold: float = 1.0, max_offset: float = 0.005) -> TrackPositionErrors:
-    """Distances between completed tracks (``map``) and the true positions of the people they follow.
-
-    Each track is assigned the ground-truth person that is nearest (within ``threshold``) at most
-    of its observations; its errors are then the distances to that person at every observation
-    where the person's true position is known.
-
-    Args:
-        tracks: :class:`pedsem_ros.core.tracks.Track` objects in ``map``.
-        gt: ``(stamp s, ids, xy)`` per ground-truth message in ``map``, in time order.
-        threshold: nearest-person radius for the assignment, m.
-        max_offset: largest stamp difference between an observation and a ground-truth frame, s.
-    """
-    gt_t = np.array([g[0] for g in gt]) if gt else np.zeros(0)
-    all_err, medians, purity, person = [], [], [], []
-    unmatched = 0
-    for tr in tracks:
-        nearest_ids, frames = [], []
-        for t, xy in zip(tr.t, tr.xy):
-            if not len(gt_t):
-                unmatched += 1
-                continue
-            i = int(np.clip(np.searchsorted(gt_t, t), 1, len(gt_t) - 1)) if len(gt_t) > 1 else 0
-            j = i if len(gt_t) == 1 or abs(gt_t[i] - t) < abs(gt_t[i - 1] - t) else i - 1
-            if abs(gt_t[j] - t) > max_offset:
-                unmatched += 1
-                continue
-            ids, pos = gt[j][1], gt[j][2]
-            frames.append((xy, ids, pos))
-            if len(ids):
-                d = np.hypot(pos[:, 0] - xy[0], pos[:, 1] - xy[1])
-                k = int(d.argmin())
-                nearest_ids.append(int(ids[k]) if d[k] <= threshold else -1)
-            else:
-                nearest_ids.append(-1)
-        valid = [i for i in nearest_ids if i >= 0]
-        if not valid:
-            person.append(-1)
-            purity.append(0.0)
-            continue
-        values, counts = np.unique(valid, return_counts=True)
-        pid = int(values[counts.argmax()])
-        person.append(pid)
-        purity.append(float(counts.max()) / len(nearest_ids))
-        errs = [float(np.hypot(*(pos[ids == pid][0] - xy))) for xy, ids, pos in frames if (ids == pid).any()]
-        all_err.extend(errs)
-        medians.append(float(np.median(errs)))
-    return TrackPositionErrors(np.array(all_err), np.array(medians), np.array(purity), np.array(person), unmatched)

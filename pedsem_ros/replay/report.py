@@ -109,7 +109,8 @@ def _tracking_quality(tracked_map: list[tuple[int, Any]], gt_map: list[tuple[flo
                       tracks: list) -> dict:
     from ..conversions.encoding import TRACK_CONFIRMED, decode_tracks
     from ..conversions.time import time_msg_to_sec
-    from ..evaluation.tracking_metrics import completed_track_errors, evaluate_mot, pair_frames_by_stamp
+    from ..evaluation.track_errors import completed_track_errors
+    from ..evaluation.tracking_metrics import evaluate_mot, pair_frames_by_stamp
     out: dict[str, Any] = {}
     if tracked_map and gt_map:
         hyp = []
