@@ -6,7 +6,7 @@ of a campus plaza with road and sidewalk polygons and 805 real pedestrian tracks
 
 1. The labelled *road* is the road prior's road surface (label 1 on the grid,
    :func:`pedsem_ros.semantics.scenes.load_sdd_scene`); road links are derived from that mask
-   by :func:`pedsem_ros.semantics.road_prior.centreline_links_from_mask` (Zhang-Suen skeleton,
+   by :func:`pedsem_ros.semantics.centrelines.centreline_links_from_mask` (Zhang-Suen skeleton,
    junction split, spur pruning, control points every 2 m).
 2. Activity layers from the real tracks: the project's activity learner
    (``--activity learner``, default) or the axial stand-in (``--activity axial``).
@@ -35,8 +35,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pedsem_ros.core.grid import GridMap  # noqa: E402
 from pedsem_ros.core.tracks import Track  # noqa: E402
 from pedsem_ros.evaluation.semantic_metrics import layer_metrics  # noqa: E402
+from pedsem_ros.semantics.centrelines import centreline_links_from_mask  # noqa: E402
 from pedsem_ros.semantics.render import render_semantic_map, write_png  # noqa: E402
-from pedsem_ros.semantics.road_prior import build_road_prior, centreline_links_from_mask  # noqa: E402
+from pedsem_ros.semantics.road_prior import build_road_prior  # noqa: E402
 from pedsem_ros.semantics.scenes import SDD_LABELS, load_sdd_scene  # noqa: E402
 from pedsem_ros.semantics.semantic_map import BINARY_LAYERS, SemanticConfig, SemanticMapper  # noqa: E402
 from pedsem_ros.semantics.synthetic import axial_activity_layers  # noqa: E402

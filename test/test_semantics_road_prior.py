@@ -6,6 +6,7 @@ import pytest
 import yaml
 
 from pedsem_ros.core.grid import OCC_FREE, OCC_OCCUPIED, GridGeometry, save_map_server
+from pedsem_ros.semantics.centrelines import centreline_links_from_mask, zhang_suen_thinning
 from pedsem_ros.semantics.road_prior import (
     DegenerateLinkError,
     EmptyRoadMaskError,
@@ -13,14 +14,12 @@ from pedsem_ros.semantics.road_prior import (
     RoadLink,
     RoadPriorError,
     build_road_prior,
-    centreline_links_from_mask,
     load_road_links,
     load_road_prior,
     road_mask_from_occupancy,
     sample_link,
     save_road_links,
     unsigned_boundary_distance,
-    zhang_suen_thinning,
 )
 
 

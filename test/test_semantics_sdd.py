@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from pedsem_ros.semantics.road_prior import build_road_prior, centreline_links_from_mask
+from pedsem_ros.semantics.centrelines import centreline_links_from_mask
+from pedsem_ros.semantics.road_prior import build_road_prior
 from pedsem_ros.semantics.scenes import SDD_LABELS, load_sdd_scene
 
 

@@ -24,10 +24,9 @@ From them :func:`build_road_prior` derives, per cell of the map:
   junctions, where walkers follow the kerb round while the nearest link changes abruptly
   (an option of the entrance/exit and sidewalk classifiers, see docs/semantics.md).
 
-:func:`centreline_links_from_mask` derives road links from a road mask alone (used for the
-Stanford Drone Dataset scene, which has road polygons but no road network): the mask is thinned
-to a one-cell skeleton (Zhang-Suen), the skeleton is split at its junctions into chains, short
-spurs are pruned and each remaining chain becomes one link with control points every few metres.
+:func:`pedsem_ros.semantics.centrelines.centreline_links_from_mask` derives road links from a
+road mask alone (priors with a road surface but no network, such as the Stanford Drone Dataset
+scene or a user's labelled image).
 
 Frames: everything is in the grid's frame (``map``), metres and radians.
 """
@@ -42,9 +41,7 @@ from pathlib import Path
 import numpy as np
 import scipy.interpolate
 import scipy.ndimage as ndi
-import scipy.sparse as sp
 import yaml
-from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
 from pedsem_ros.core.grid import OCC_FREE, GridGeometry, MapFileError, load_map_server
@@ -55,7 +52,6 @@ __all__ = [
     'load_road_links', 'save_road_links', 'road_mask_from_occupancy', 'sample_link',
     'build_road_prior', 'load_road_prior', 'check_same_geometry', 'unsigned_boundary_distance',
     'boundary_tangent_direction',
-    'zhang_suen_thinning', 'centreline_links_from_mask',
 ]
 
 
@@ -407,138 +403,3 @@ def load_road_prior(road_map_yaml: str | os.PathLike, road_links_yaml: str | os.
         check_same_geometry(geometry, road_geometry, f'road map {road_map_yaml}')
     links = load_road_links(road_links_yaml, expected_frame=road_geometry.frame_id)
     return build_road_prior(road_mask_from_occupancy(occupancy), road_geometry, links, **kwargs)
-
-
-# ---- centre lines from a mask ------------------------------------------------------------------
-
-def zhang_suen_thinning(mask: np.ndarray, max_iterations: int = 10_000) -> np.ndarray:
-    """One-cell-wide skeleton of a bool mask (Zhang & Suen, CACM 1984), vectorised per sub-pass."""
-    image = np.pad(np.asarray(mask, dtype=bool), 1).astype(np.uint8)
-    for _ in range(max_iterations):
-        changed = False
-        for sub_pass in (0, 1):
-            p = image
-            # Neighbours P2..P9 clockwise from north (row - 1 is "north" in array order).
-            p2 = p[:-2, 1:-1]; p3 = p[:-2, 2:]; p4 = p[1:-1, 2:]; p5 = p[2:, 2:]
-            p6 = p[2:, 1:-1]; p7 = p[2:, :-2]; p8 = p[1:-1, :-2]; p9 = p[:-2, :-2]
-            ring = [p2, p3, p4, p5, p6, p7, p8, p9, p2]
-            neighbours = np.sum(np.stack(ring[:8]).astype(np.int32), axis=0)
-            transitions = sum(((ring[k] == 0) & (ring[k + 1] == 1)).astype(np.int32) for k in range(8))
-            if sub_pass == 0:
-                cond = (p2 * p4 * p6 == 0) & (p4 * p6 * p8 == 0)
-            else:
-                cond = (p2 * p4 * p8 == 0) & (p2 * p6 * p8 == 0)
-            remove = ((p[1:-1, 1:-1] == 1) & (neighbours >= 2) & (neighbours <= 6)
-                      & (transitions == 1) & cond)
-            if remove.any():
-                image[1:-1, 1:-1][remove] = 0
-                changed = True
-        if not changed:
-            break
-    return image[1:-1, 1:-1].astype(bool)
-
-
-_EIGHT = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
-
-
-def _skeleton_graph(skeleton: np.ndarray) -> tuple[np.ndarray, sp.csr_array]:
-    """Skeleton cells (flat indices) and their 8-neighbour adjacency matrix."""
-    height, width = skeleton.shape
-    cells = np.flatnonzero(skeleton)
-    lookup = np.full(skeleton.size, -1, dtype=np.int64)
-    lookup[cells] = np.arange(cells.size)
-    rows, cols = np.divmod(cells, width)
-    src, dst = [], []
-    for dr, dc in _EIGHT:
-        r, c = rows + dr, cols + dc
-        ok = (r >= 0) & (r < height) & (c >= 0) & (c < width)
-        neighbour = np.full(cells.size, -1, dtype=np.int64)
-        neighbour[ok] = lookup[r[ok] * width + c[ok]]
-        has = neighbour >= 0
-        src.append(np.flatnonzero(has))
-        dst.append(neighbour[has])
-    src_all, dst_all = np.concatenate(src), np.concatenate(dst)
-    adjacency = sp.csr_array((np.ones(src_all.size, dtype=np.int8), (src_all, dst_all)),
-                             shape=(cells.size, cells.size))
-    return cells, adjacency
-
-
-def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_branch_length: float = 5.0,
-                               control_spacing: float = 3.0, min_link_length: float = 2.0,
-                               prefix: str = 'skeleton') -> list[RoadLink]:
-    """Road links from the centre lines of a road mask (for priors with polygons but no network).
-
-    Steps: (1) Zhang-Suen skeleton of the mask; (2) junction cells (more than two skeleton
-    neighbours) split it into chains, the connected components of the rest; (3) a chain with a
-    free end (an end not touching a junction) shorter than ``min_branch_length`` m is a spur and
-    is dropped (one pruning round); (4) each remaining chain, ordered from one end, with the
-    junction cells it touches appended, becomes a link whose control points are taken every
-    ``control_spacing`` m and whose nominal width is twice the median boundary distance along it
-    (plus half a cell, see below).
-    Chains shorter than ``min_link_length`` m are dropped.
-    """
-    road = np.asarray(road, dtype=bool)
-    if road.shape != geometry.shape:
-        raise GeometryMismatchError(f'road mask has shape {road.shape}, the map is {geometry.shape}')
-    if not road.any():
-        raise EmptyRoadMaskError('the road mask is empty')
-    res = geometry.resolution
-    boundary = unsigned_boundary_distance(road, res)
-    skeleton = zhang_suen_thinning(road)
-    cells, adjacency = _skeleton_graph(skeleton)
-    if cells.size < 2:
-        raise RoadPriorError('the road mask is too thin or small to have a centre line')
-    degree = np.asarray(adjacency.sum(axis=1)).ravel()
-    junction = degree > 2
-    chain_nodes = np.flatnonzero(~junction)
-    chain_adj = adjacency[chain_nodes][:, chain_nodes]
-    n_chains, chain_label = csgraph.connected_components(chain_adj, directed=False)
-    # Which chains touch a junction, and at how many of their cells.
-    touches_junction = np.asarray(adjacency[chain_nodes][:, np.flatnonzero(junction)].sum(axis=1)).ravel() > 0
-    chain_size = np.bincount(chain_label, minlength=n_chains)
-    chain_touch = np.bincount(chain_label, weights=touches_junction.astype(float), minlength=n_chains)
-    chain_degree = np.asarray(chain_adj.sum(axis=1)).ravel()
-    free_ends = np.bincount(chain_label, weights=((chain_degree <= 1) & ~touches_junction).astype(float),
-                            minlength=n_chains)
-    links: list[RoadLink] = []
-    width_cells = geometry.width
-    junction_nodes = np.flatnonzero(junction)
-    for chain in range(n_chains):
-        length_m = chain_size[chain] * res
-        if free_ends[chain] > 0 and chain_touch[chain] > 0 and length_m < min_branch_length:
-            continue  # a spur off a junction
-        if length_m < min_link_length:
-            continue
-        members = chain_nodes[chain_label == chain]
-        local = chain_adj[chain_label == chain][:, chain_label == chain]
-        local_degree = np.asarray(local.sum(axis=1)).ravel()
-        ends = np.flatnonzero(local_degree <= 1)
-        start = int(ends[0]) if ends.size else 0  # a closed loop starts anywhere
-        order = csgraph.depth_first_order(local, start, directed=False, return_predecessors=False)
-        ordered = members[order]
-        # Extend both ends to the junction cells they touch so that links meet at junctions.
-        path = list(ordered)
-        for end_index, position in ((ordered[0], 0), (ordered[-1], len(path))):
-            touching = junction_nodes[np.asarray(adjacency[[end_index]][:, junction_nodes].todense()).ravel() > 0]
-            if touching.size:
-                if position == 0:
-                    path.insert(0, int(touching[0]))
-                else:
-                    path.append(int(touching[0]))
-        flat = cells[np.asarray(path)]
-        rows, cols = np.divmod(flat, width_cells)
-        x, y = geometry.cell_to_world(rows, cols)
-        xy = np.column_stack([x, y])
-        arc = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xy, axis=0).T))]
-        if arc[-1] < min_link_length:
-            continue
-        marks = np.arange(0.0, arc[-1], control_spacing)
-        keep = np.unique(np.r_[np.searchsorted(arc, marks), len(xy) - 1])
-        points = xy[keep]
-        # Skeleton cells sit on cell centres, up to half a cell off the true centre line; adding
-        # half a cell makes the estimate unbiased over odd and even widths (error <= res / 2).
-        width = float(2.0 * np.median(boundary[rows, cols]) + 0.5 * res)
-        links.append(RoadLink(f'{prefix}_{len(links)}', max(width, res), points))
-    if not links:
-        raise RoadPriorError('no centre-line link survived pruning; lower min_branch_length / min_link_length')
-    return links

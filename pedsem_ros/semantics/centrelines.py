@@ -1,0 +1,298 @@
+"""Road links from the centre lines of a road mask (priors with a road surface but no network).
+
+Steps of :func:`centreline_links_from_mask`:
+
+1. **Skeleton.** Zhang-Suen thinning (:func:`zhang_suen_thinning`) reduces the mask to a skeleton
+   one or two cells thick (a diagonal comes out as a staircase).
+2. **Graph.** Skeleton cells are nodes, joined to their 8 neighbours; a diagonal edge is dropped
+   where the two cells also share a 4-neighbour on the skeleton (the staircase's corner), so a
+   staircase is a simple path and not a chain of triangles (:func:`skeleton_graph`).
+3. **Junctions** are the cells with three or more neighbours in that graph, i.e. three or more
+   branches; a cell of a diagonal staircase has two. Touching junction cells form one junction.
+4. **Branches.** The other cells fall into chains (connected components); each chain is walked
+   from one end to the other, and its ends are attached to the junctions they touch. A chain
+   with no end at all is a closed loop (a ring road, a roundabout without arms).
+5. **Pruning.** A branch with a free end that is shorter than the road width at its junction is
+   a spur of the skeleton (thinning grows one from a corner or a bump of the road edge), not a
+   road: it is dropped. Two junctions closer than the road width there are one junction (a
+   thick crossing thins into two 3-way junctions with a short bridge). A junction left with two
+   branches joins them into one.
+6. **Links.** Every remaining branch is one link with control points every ``control_spacing`` m
+   and the nominal width ``2 * median(boundary distance) + res / 2`` along it (skeleton cells sit
+   on cell centres, up to half a cell off the true centre line; the half cell removes the bias
+   between odd and even widths). A closed loop's control points start and end at one point.
+
+Frames: the mask is on ``geometry`` (``map``), links are in ``map``, metres.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+from pedsem_ros.core.grid import GridGeometry
+from pedsem_ros.semantics.road_prior import (
+    EmptyRoadMaskError,
+    GeometryMismatchError,
+    RoadLink,
+    RoadPriorError,
+    unsigned_boundary_distance,
+)
+
+__all__ = ['zhang_suen_thinning', 'skeleton_graph', 'centreline_links_from_mask']
+
+
+def zhang_suen_thinning(mask: np.ndarray, max_iterations: int = 10_000) -> np.ndarray:
+    """Skeleton of a bool mask (Zhang & Suen, CACM 1984), vectorised per sub-pass."""
+    image = np.pad(np.asarray(mask, dtype=bool), 1).astype(np.uint8)
+    for _ in range(max_iterations):
+        changed = False
+        for sub_pass in (0, 1):
+            p = image
+            # Neighbours P2..P9 clockwise from north (row - 1 is "north" in array order).
+            p2 = p[:-2, 1:-1]; p3 = p[:-2, 2:]; p4 = p[1:-1, 2:]; p5 = p[2:, 2:]
+            p6 = p[2:, 1:-1]; p7 = p[2:, :-2]; p8 = p[1:-1, :-2]; p9 = p[:-2, :-2]
+            ring = [p2, p3, p4, p5, p6, p7, p8, p9, p2]
+            neighbours = np.sum(np.stack(ring[:8]).astype(np.int32), axis=0)
+            transitions = sum(((ring[k] == 0) & (ring[k + 1] == 1)).astype(np.int32) for k in range(8))
+            if sub_pass == 0:
+                cond = (p2 * p4 * p6 == 0) & (p4 * p6 * p8 == 0)
+            else:
+                cond = (p2 * p4 * p8 == 0) & (p2 * p6 * p8 == 0)
+            remove = ((p[1:-1, 1:-1] == 1) & (neighbours >= 2) & (neighbours <= 6)
+                      & (transitions == 1) & cond)
+            if remove.any():
+                image[1:-1, 1:-1][remove] = 0
+                changed = True
+        if not changed:
+            break
+    return image[1:-1, 1:-1].astype(bool)
+
+
+_FOUR = [(-1, 0), (0, -1), (0, 1), (1, 0)]
+_DIAGONAL = [(-1, -1), (-1, 1), (1, -1), (1, 1)]
+
+
+def skeleton_graph(skeleton: np.ndarray) -> tuple[np.ndarray, sp.csr_array]:
+    """Skeleton cells (flat indices) and their adjacency, staircase diagonals left out.
+
+    Cells are joined to their 4-neighbours, and to a diagonal neighbour only when neither of the
+    two cells between them is on the skeleton (otherwise that cell already joins them).
+    """
+    skeleton = np.asarray(skeleton, dtype=bool)
+    height, width = skeleton.shape
+    padded = np.pad(skeleton, 1)
+    cells = np.flatnonzero(skeleton)
+    lookup = np.full(skeleton.size, -1, dtype=np.int64)
+    lookup[cells] = np.arange(cells.size)
+    rows, cols = np.divmod(cells, width)
+    src, dst = [], []
+    for dr, dc in _FOUR + _DIAGONAL:
+        r, c = rows + dr, cols + dc
+        ok = padded[r + 1, c + 1]
+        if dr and dc:
+            ok &= ~padded[r + 1, cols + 1] & ~padded[rows + 1, c + 1]
+        src.append(np.flatnonzero(ok))
+        dst.append(lookup[r[ok] * width + c[ok]])
+    src_all, dst_all = np.concatenate(src), np.concatenate(dst)
+    adjacency = sp.csr_array((np.ones(src_all.size, dtype=np.int8), (src_all, dst_all)),
+                             shape=(cells.size, cells.size))
+    return cells, adjacency
+
+
+@dataclasses.dataclass
+class _Branch:
+    """A skeleton path between two graph nodes (junction ids, or free-end ids)."""
+
+    start: int
+    end: int
+    cells: list[int]   # indices into the skeleton cell list, in order from start to end
+    xy: np.ndarray | None = None  # (n, 2) m, with the junction points at the ends
+
+    def other(self, node: int) -> int:
+        return self.end if node == self.start else self.start
+
+
+def _walk(members: np.ndarray, adjacency: sp.csr_array) -> tuple[list[int], bool]:
+    """Order the cells of a chain (max degree 2) from one end; ``closed`` if it has no end."""
+    member_set = set(members.tolist())
+    neighbours = {int(m): [int(n) for n in adjacency.indices[adjacency.indptr[m]:adjacency.indptr[m + 1]]
+                           if int(n) in member_set] for m in members}
+    ends = [m for m, near in neighbours.items() if len(near) <= 1]
+    closed = not ends
+    start = ends[0] if ends else int(members[0])
+    path, seen = [start], {start}
+    while True:
+        step = [n for n in neighbours[path[-1]] if n not in seen]
+        if not step:
+            break
+        path.append(step[0])
+        seen.add(step[0])
+    return path, closed
+
+
+def _branches(adjacency: sp.csr_array, junction_label: np.ndarray,
+              n_junctions: int) -> tuple[list[_Branch], list[list[int]]]:
+    """Split the skeleton at its junctions into branches; also the closed loops (cell lists)."""
+    chain_nodes = np.flatnonzero(junction_label < 0)
+    if chain_nodes.size == 0:
+        return [], []
+    n_chains, chain_label = csgraph.connected_components(adjacency[chain_nodes][:, chain_nodes], directed=False)
+    order = np.argsort(chain_label, kind='stable')
+    bounds = np.r_[0, np.cumsum(np.bincount(chain_label, minlength=n_chains))]
+
+    def touching(cell: int) -> list[int]:
+        near = adjacency.indices[adjacency.indptr[cell]:adjacency.indptr[cell + 1]]
+        return sorted({int(junction_label[n]) for n in near if junction_label[n] >= 0})
+
+    branches: list[_Branch] = []
+    loops: list[list[int]] = []
+    next_free = n_junctions
+    for chain in range(n_chains):
+        path, closed = _walk(chain_nodes[order[bounds[chain]:bounds[chain + 1]]], adjacency)
+        head, tail = touching(path[0]), touching(path[-1])
+        if closed and not head:
+            loops.append(path)
+            continue
+        if len(path) == 1:
+            start = head[0] if head else -1
+            end = head[1] if len(head) >= 2 else -1
+        else:
+            start = head[0] if head else -1
+            end = tail[-1] if tail else -1
+        if start < 0:
+            start, next_free = next_free, next_free + 1
+        if end < 0:
+            end, next_free = next_free, next_free + 1
+        branches.append(_Branch(start, end, path))
+    return branches, loops
+
+
+def _length(xy: np.ndarray) -> float:
+    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
+
+
+def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_branch_length: float | None = None,
+                               control_spacing: float = 3.0, min_link_length: float | None = None,
+                               prefix: str = 'skeleton') -> list[RoadLink]:
+    """Road links along the centre lines of a road mask (module docstring: the steps).
+
+    Args:
+        road: bool ``(height, width)`` road surface on ``geometry``.
+        geometry: the map geometry (``map``).
+        min_branch_length: a free-ended branch shorter than this (m) is a spur and is dropped;
+            ``None``: the road width at its junction (twice the boundary distance there), the
+            longest spur thinning grows from an edge of a road that wide.
+        control_spacing: distance between control points along a link, m.
+        min_link_length: an isolated piece (free at both ends) shorter than this (m) is dropped;
+            ``None``: its own width (a blob, not a road).
+        prefix: link ids are ``{prefix}_{n}``.
+
+    Raises :class:`RoadPriorError` if no link is left.
+    """
+    road = np.asarray(road, dtype=bool)
+    if road.shape != geometry.shape:
+        raise GeometryMismatchError(f'road mask has shape {road.shape}, the map is {geometry.shape}')
+    if not road.any():
+        raise EmptyRoadMaskError('the road mask is empty')
+    if not control_spacing > 0.0:
+        raise RoadPriorError(f'control_spacing must be positive, got {control_spacing!r}')
+    res = geometry.resolution
+    boundary = unsigned_boundary_distance(road, res)
+    cells, adjacency = skeleton_graph(zhang_suen_thinning(road))
+    if cells.size < 2:
+        raise RoadPriorError('the road mask is too thin or small to have a centre line')
+    rows, cols = np.divmod(cells, geometry.width)
+    cell_xy = np.column_stack(geometry.cell_to_world(rows, cols))
+    cell_boundary = boundary[rows, cols]
+
+    junction_cells = np.flatnonzero(np.diff(adjacency.indptr) >= 3)
+    junction_label = np.full(cells.size, -1, dtype=np.int64)
+    n_junctions = 0
+    if junction_cells.size:
+        n_junctions, labels = csgraph.connected_components(adjacency[junction_cells][:, junction_cells],
+                                                           directed=False)
+        junction_label[junction_cells] = labels
+    members: dict[int, list[int]] = {j: [] for j in range(n_junctions)}
+    for cell in junction_cells:
+        members[int(junction_label[cell])].append(int(cell))
+
+    def width_at(node: int) -> float:
+        """Road width at a junction, m: twice the largest boundary distance of its cells."""
+        return float(2.0 * np.max(cell_boundary[members[node]]) + res)
+
+    def centre(node: int) -> np.ndarray:
+        return cell_xy[members[node]].mean(axis=0)
+
+    def length(branch: _Branch) -> float:
+        ends = [cell_xy[members[n]].mean(axis=0) for n in (branch.start,) if n < n_junctions]
+        tail = [cell_xy[members[n]].mean(axis=0) for n in (branch.end,) if n < n_junctions]
+        return _length(np.array(ends + list(cell_xy[branch.cells]) + tail))
+
+    def incidence(node: int, among: list[_Branch]) -> list[_Branch]:
+        """Branches at ``node``, a loop branch (both ends there) twice."""
+        return [b for b in among if b.start == node] + [b for b in among if b.end == node]
+
+    branches, loops = _branches(adjacency, junction_label, n_junctions)
+
+    # (5a) spurs: free-ended branches shorter than the road width at their junction; and loops
+    # at one junction shorter than that width (a hole in the mask, not a ring road).
+    def is_spur(branch: _Branch) -> bool:
+        fixed = [n for n in (branch.start, branch.end) if n < n_junctions]
+        if len(fixed) == 1:
+            limit = width_at(fixed[0]) if min_branch_length is None else min_branch_length
+            return length(branch) < limit and len(incidence(fixed[0], branches)) >= 3
+        if len(fixed) == 2 and fixed[0] == fixed[1]:
+            return length(branch) < np.pi * width_at(fixed[0])
+        return False
+    branches = [b for b in branches if not is_spur(b)]
+
+    # (5b) two junctions joined by a branch shorter than the road width are one junction; the
+    # bridge's cells join the junction, so the links meeting there end at its centre.
+    for branch in list(branches):
+        a, b = branch.start, branch.end
+        if a < n_junctions and b < n_junctions and a != b and length(branch) < max(width_at(a), width_at(b)):
+            members[a] += members.pop(b) + branch.cells
+            branches.remove(branch)
+            for other in branches:
+                other.start = a if other.start == b else other.start
+                other.end = a if other.end == b else other.end
+
+    # (6, geometry) each branch runs from its start junction's centre to its end junction's.
+    for branch in branches:
+        head = [centre(branch.start)] if branch.start < n_junctions else []
+        tail = [centre(branch.end)] if branch.end < n_junctions else []
+        branch.xy = np.array(head + list(cell_xy[branch.cells]) + tail)
+
+    # (5c) a junction left with exactly two branch ends joins them.
+    for node in list(members):
+        around = incidence(node, branches)
+        if len(around) != 2 or around[0] is around[1]:
+            continue
+        first, second = around
+        if first.end != node:
+            first = _Branch(first.end, first.start, first.cells[::-1], first.xy[::-1])
+        if second.start != node:
+            second = _Branch(second.end, second.start, second.cells[::-1], second.xy[::-1])
+        joined = _Branch(first.start, second.end, first.cells + second.cells, np.vstack([first.xy, second.xy[1:]]))
+        branches = [b for b in branches if b is not around[0] and b is not around[1]] + [joined]
+
+    pieces = [(b.cells, b.xy, b.start >= n_junctions and b.end >= n_junctions) for b in branches]
+    pieces += [(loop, cell_xy[loop + [loop[0]]], True) for loop in loops]
+    links: list[RoadLink] = []
+    for path_cells, xy, alone in pieces:
+        arc = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xy, axis=0).T))]
+        width = max(float(2.0 * np.median(cell_boundary[path_cells]) + 0.5 * res), res)
+        limit = width if min_link_length is None else min_link_length
+        if arc[-1] < res or (alone and arc[-1] < limit):
+            continue
+        marks = np.arange(0.0, arc[-1], control_spacing)
+        keep = np.unique(np.r_[np.searchsorted(arc, marks), len(xy) - 1])
+        if len(keep) < 3 <= len(xy):  # at least three control points where the path has them
+            keep = np.unique(np.r_[0, len(xy) // 2, len(xy) - 1])
+        links.append(RoadLink(f'{prefix}_{len(links)}', width, xy[keep]))
+    if not links:
+        raise RoadPriorError('no centre-line link survived pruning; lower min_branch_length / min_link_length')
+    return links
