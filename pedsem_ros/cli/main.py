@@ -4,6 +4,7 @@
     pedsem live --params config/golf_cart.yaml every node in one process, on the vehicle
     pedsem simulate sensors|tracks ...        make simulator datasets (see docs/simulator.md)
     pedsem bag info BAG                       topics, types, counts and span of a bag
+    pedsem prior from-osm|from-mask|from-geojson|check ...   road priors (docs/semantics.md)
     pedsem demo --out DIR                     what `make demo` runs
 
 Errors in the input (a missing road prior, a corrupt bag, a topic of the wrong type) end with
@@ -169,6 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo(subparsers)
     from ..sim.cli import add_subcommands
     add_subcommands(subparsers)
+    from . import prior
+    prior.add_subcommands(subparsers)
     return parser
 
 
