@@ -30,6 +30,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-threadpoolctl</exec_depend>
+  <exec_depend>python3-pyproj</exec_depend>
+  <exec_depend>python3-osmium</exec_depend>  <!-- pyosmium (Debian python3-pyosmium) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-ruff-pip</test_depend>

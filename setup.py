@@ -33,6 +33,8 @@ setup(
         'opencv-python-headless<5',
         'rosbags',
         'PyYAML',
+        'pyproj',
+        'osmium',
     ],
     zip_safe=True,
     maintainer='pedsem_ros developers',

@@ -12,9 +12,9 @@ import pedsem_ros
 REPO = Path(__file__).resolve().parents[1]
 PKG = REPO / 'pedsem_ros'
 #: Packages whose modules must never import rclpy (pure cores).
-PURE = ['core', 'perception', 'activity', 'semantics', 'evaluation', 'conversions']
+PURE = ['core', 'perception', 'activity', 'semantics', 'evaluation', 'conversions', 'priors']
 #: ... and of those, the ones that must not import ROS message packages either.
-MESSAGE_FREE = ['core', 'perception', 'activity', 'semantics', 'evaluation']
+MESSAGE_FREE = ['core', 'perception', 'activity', 'semantics', 'evaluation', 'priors']
 
 
 def setup_py_text() -> str:
@@ -59,7 +59,7 @@ def test_every_message_package_used_is_declared():
 #: import name -> package.xml key, for every third-party module the package may import.
 PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sklearn': 'python3-sklearn',
                'cv2': 'python3-opencv', 'yaml': 'python3-yaml', 'rosbags': 'python3-rosbags-pip',
-               'threadpoolctl': 'python3-threadpoolctl'}
+               'threadpoolctl': 'python3-threadpoolctl', 'pyproj': 'python3-pyproj', 'osmium': 'python3-osmium'}
 
 
 def test_every_third_party_import_is_declared():
