@@ -93,15 +93,31 @@ def rasterise_roads(roads: Sequence[RoadCentreline], geometry: GridGeometry) -> 
     return road
 
 
+def densify(points: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline's vertices plus points every ``spacing`` m (or closer) along each segment."""
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:]):
+        count = max(1, int(math.ceil(float(np.hypot(*(b - a))) / spacing)))
+        out.append(a + np.outer(np.arange(1, count + 1) / count, b - a))
+    return np.vstack(out)
+
+
 def links_of(roads: Sequence[RoadCentreline]) -> list[RoadLink]:
-    """The centre lines as road links (vertices as control points, consecutive duplicates dropped)."""
+    """The centre lines as road links whose splines follow the polylines.
+
+    Links are splines through their control points (docs/semantics.md), and a spline through
+    a polyline's vertices alone swings off a straight segment between two bends. So control
+    points are added every half road width along each segment: the spline then stays within a
+    small fraction of the width of the polyline, which is what the road surface is drawn from.
+    Consecutive duplicates are dropped.
+    """
     links = []
     for road in roads:
         points = np.asarray(road.points, dtype=np.float64)
         step = np.hypot(*np.diff(points, axis=0).T)
         points = points[np.r_[True, step > 1e-3]]
         if len(points) >= 2:
-            links.append(RoadLink(road.link_id, road.width, points))
+            links.append(RoadLink(road.link_id, road.width, densify(points, 0.5 * road.width)))
     if not links:
         raise PriorBuildError('no road has two distinct points')
     return links
