@@ -134,3 +134,14 @@ def test_a_mask_without_a_centre_line_is_a_clear_error():
     road[5, 5] = True
     with pytest.raises(RoadPriorError, match='too thin or small'):
         centreline_links_from_mask(road, g)
+
+
+def test_a_road_cut_by_the_grid_border_keeps_its_direction():
+    """A 45-degree road leaving the grid at both ends: thinning bends into the cut corners, trimmed."""
+    g = GridGeometry(RES, 120, 80)
+    g, road = _road([[[-20, -20], [80, 80]]], geometry=g)
+    (link,) = centreline_links_from_mask(road, g)
+    tangent = sample_link(link, RES).tangent
+    angle = np.degrees(np.arctan2(tangent[:, 1], tangent[:, 0])) % 180.0
+    assert np.all(np.abs(angle - 45.0) < 3.0)
+    assert np.hypot(*(link.points[-1] - link.points[0])) > 40.0 * math.sqrt(2) - 2 * WIDTH

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pedsem_ros.core.grid import GridGeometry
 from pedsem_ros.priors.local_frame import LocalFrame
 from pedsem_ros.priors.mask_source import prior_from_mask
 from pedsem_ros.priors.network import (
@@ -52,7 +53,10 @@ def _features(data: object, path: Path) -> list[dict]:
 
 
 def _coords(values: object, where: str) -> np.ndarray:
-    array = np.asarray(values, dtype=np.float64) if isinstance(values, list) else np.zeros((0, 0))
+    try:
+        array = np.asarray(values, dtype=np.float64) if isinstance(values, list) else np.zeros((0, 0))
+    except (TypeError, ValueError):
+        array = np.zeros((0, 0))
     if array.ndim != 2 or array.shape[1] < 2 or not np.all(np.isfinite(array[:, :2])):
         raise PriorBuildError(f'{where}: coordinates must be a list of [x, y] numbers')
     return array[:, :2]
@@ -118,18 +122,34 @@ def _line_width(properties: dict, default_width: float | None, where: str) -> tu
                           'or --default-width')
 
 
-def _fill_polygons(polygons: list[list[np.ndarray]], geometry) -> np.ndarray:
-    """Cells whose centre is inside a polygon (even-odd rule per polygon: holes are not road)."""
-    import cv2
+def _fill_polygons(polygons: list[list[np.ndarray]], geometry: GridGeometry) -> np.ndarray:
+    """Cells whose centre is inside a polygon (even-odd rule over its rings: holes are not road).
 
+    Scanline fill: for each row of cell centres, the crossings of the rings' edges with that
+    row, sorted, bound the inside spans.
+    """
     road = np.zeros(geometry.shape, dtype=bool)
-    scale = 16   # cv2 draws on a fixed-point grid: 4 fractional bits
+    res = geometry.resolution
+    row_y = geometry.origin_y + (np.arange(geometry.height) + 0.5) * res
     for rings in polygons:
-        canvas = np.zeros(geometry.shape, dtype=np.uint8)
-        pixels = [np.rint(((ring - [geometry.origin_x, geometry.origin_y]) / geometry.resolution - 0.5)
-                          * scale).astype(np.int32) for ring in rings]
-        cv2.fillPoly(canvas, pixels, 1, lineType=cv2.LINE_8, shift=4)
-        road |= canvas.astype(bool)
+        edges = np.vstack([np.hstack([ring[:-1], ring[1:]]) for ring in rings if len(ring) >= 2])
+        if len(edges) and not np.allclose(rings[0][0], rings[0][-1]):
+            edges = np.vstack([edges, np.hstack([rings[0][-1], rings[0][0]])])   # close an open ring
+        x1, y1, x2, y2 = edges.T
+        low, high = np.minimum(y1, y2), np.maximum(y1, y2)
+        rows = np.flatnonzero((row_y >= low.min()) & (row_y < high.max()))
+        for row in rows:
+            yc = row_y[row]
+            cut = (low <= yc) & (yc < high)
+            if not cut.any():
+                continue
+            t = (yc - y1[cut]) / (y2[cut] - y1[cut])
+            xs = np.sort(x1[cut] + t * (x2[cut] - x1[cut]))
+            for xa, xb in zip(xs[0::2], xs[1::2]):
+                # Cells with centre x in [xa, xb).
+                first = int(np.ceil((xa - geometry.origin_x) / res - 0.5))
+                last = int(np.ceil((xb - geometry.origin_x) / res - 0.5))
+                road[row, max(first, 0):min(last, geometry.width)] = True
     return road
 
 

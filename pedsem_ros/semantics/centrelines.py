@@ -11,7 +11,9 @@ Steps of :func:`centreline_links_from_mask`:
    branches; a cell of a diagonal staircase has two. Touching junction cells form one junction.
 4. **Branches.** The other cells fall into chains (connected components); each chain is walked
    from one end to the other, and its ends are attached to the junctions they touch. A chain
-   with no end at all is a closed loop (a ring road, a roundabout without arms).
+   with no end at all is a closed loop (a ring road, a roundabout without arms). Where a road
+   leaves the grid, the border cuts it and thinning bends the skeleton into the cut's corner, so
+   a free end is trimmed back to the first cell whose inscribed disc does not reach the border.
 5. **Pruning.** A branch with a free end that is shorter than the road width at its junction is
    a spur of the skeleton (thinning grows one from a corner or a bump of the road edge), not a
    road: it is dropped. Two junctions closer than the road width there are one junction (a
@@ -236,9 +238,9 @@ def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_bra
         return [b for b in among if b.start == node] + [b for b in among if b.end == node]
 
     branches, loops = _branches(adjacency, junction_label, n_junctions)
-
     # (5a) spurs: free-ended branches shorter than the road width at their junction; and loops
-    # at one junction shorter than that width (a hole in the mask, not a ring road).
+    # at one junction shorter than pi times that width (around a hole in the mask narrower than
+    # the road, not a ring road).
     def is_spur(branch: _Branch) -> bool:
         fixed = [n for n in (branch.start, branch.end) if n < n_junctions]
         if len(fixed) == 1:
@@ -248,6 +250,22 @@ def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_bra
             return length(branch) < np.pi * width_at(fixed[0])
         return False
     branches = [b for b in branches if not is_spur(b)]
+
+    # (5a') where a road leaves the grid, the border cuts it and thinning bends the skeleton into
+    # the cut's corner: free ends are trimmed back to the first cell whose inscribed disc (radius
+    # = its boundary distance) does not reach the border. After the spur test, which must see
+    # the whole branch: a road leaving the grid close to a junction is not a spur.
+    border = np.minimum.reduce([rows, cols, geometry.height - 1 - rows, geometry.width - 1 - cols]) * res + 0.5 * res
+    touches_border = border <= cell_boundary + res
+    for branch in branches:
+        cells_list = branch.cells
+        if branch.end >= n_junctions:
+            while len(cells_list) > 2 and touches_border[cells_list[-1]]:
+                cells_list = cells_list[:-1]
+        if branch.start >= n_junctions:
+            while len(cells_list) > 2 and touches_border[cells_list[0]]:
+                cells_list = cells_list[1:]
+        branch.cells = cells_list
 
     # (5b) two junctions joined by a branch shorter than the road width are one junction; the
     # bridge's cells join the junction, so the links meeting there end at its centre.
