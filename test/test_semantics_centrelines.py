@@ -145,3 +145,14 @@ def test_a_road_cut_by_the_grid_border_keeps_its_direction():
     angle = np.degrees(np.arctan2(tangent[:, 1], tangent[:, 0])) % 180.0
     assert np.all(np.abs(angle - 45.0) < 3.0)
     assert np.hypot(*(link.points[-1] - link.points[0])) > 40.0 * math.sqrt(2) - 2 * WIDTH
+
+
+def test_a_hole_in_a_junction_does_not_add_links():
+    """A 2 m island in the middle of a plus junction is filled: the links of the plain junction."""
+    g, plain = _road(SHAPES['plus junction'][0])
+    x, y = g.cell_centres()
+    road = plain & (np.hypot(x - 40.0, y - 40.0) > 1.0)
+    links = centreline_links_from_mask(road, g)
+    assert len(links) == 4 and _coverage(g, plain, links) <= 1.1
+    # Kept when holes that small are to be kept.
+    assert len(centreline_links_from_mask(road, g, max_hole_area=1.0)) > 4

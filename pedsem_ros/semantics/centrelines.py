@@ -2,7 +2,9 @@
 
 Steps of :func:`centreline_links_from_mask`:
 
-1. **Skeleton.** Zhang-Suen thinning (:func:`zhang_suen_thinning`) reduces the mask to a skeleton
+1. **Skeleton.** Holes smaller than a disc of the median road width are filled
+   (:func:`fill_small_holes`: islands and labelling gaps, not blocks or roundabout centres); then
+   Zhang-Suen thinning (:func:`zhang_suen_thinning`) reduces the mask to a skeleton
    one or two cells thick (a diagonal comes out as a staircase).
 2. **Graph.** Skeleton cells are nodes, joined to their 8 neighbours; a diagonal edge is dropped
    where the two cells also share a 4-neighbour on the skeleton (the staircase's corner), so a
@@ -16,9 +18,10 @@ Steps of :func:`centreline_links_from_mask`:
    a free end is trimmed back to the first cell whose inscribed disc does not reach the border.
 5. **Pruning.** A branch with a free end that is shorter than the road width at its junction is
    a spur of the skeleton (thinning grows one from a corner or a bump of the road edge), not a
-   road: it is dropped. Two junctions closer than the road width there are one junction (a
-   thick crossing thins into two 3-way junctions with a short bridge). A junction left with two
-   branches joins them into one.
+   road: it is dropped. A junction left with two branches joins them into one. Short branches
+   between two junctions are kept: an oblique crossing thins into two 3-way junctions and a
+   short link between them, and a plaza with side streets every few metres (the SDD scene) is
+   a chain of such links, whose direction is the plaza's.
 6. **Links.** Every remaining branch is one link with control points every ``control_spacing`` m
    and the nominal width ``2 * median(boundary distance) + res / 2`` along it (skeleton cells sit
    on cell centres, up to half a cell off the true centre line; the half cell removes the bias
@@ -29,8 +32,10 @@ Frames: the mask is on ``geometry`` (``map``), links are in ``map``, metres.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
+import scipy.ndimage as ndi
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
@@ -43,12 +48,21 @@ from pedsem_ros.semantics.road_prior import (
     unsigned_boundary_distance,
 )
 
-__all__ = ['zhang_suen_thinning', 'skeleton_graph', 'centreline_links_from_mask']
+__all__ = ['zhang_suen_thinning', 'skeleton_graph', 'fill_small_holes', 'centreline_links_from_mask']
 
 
 def zhang_suen_thinning(mask: np.ndarray, max_iterations: int = 10_000) -> np.ndarray:
-    """Skeleton of a bool mask (Zhang & Suen, CACM 1984), vectorised per sub-pass."""
-    image = np.pad(np.asarray(mask, dtype=bool), 1).astype(np.uint8)
+    """Skeleton of a bool mask (Zhang & Suen, CACM 1984), vectorised per sub-pass.
+
+    Works on the mask's bounding box only, in uint8 (neighbour counts are at most 8).
+    """
+    mask = np.asarray(mask, dtype=bool)
+    out = np.zeros(mask.shape, dtype=bool)
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
+        return out
+    r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    image = np.pad(mask[r0:r1, c0:c1], 1).astype(np.uint8)
     for _ in range(max_iterations):
         changed = False
         for sub_pass in (0, 1):
@@ -57,8 +71,10 @@ def zhang_suen_thinning(mask: np.ndarray, max_iterations: int = 10_000) -> np.nd
             p2 = p[:-2, 1:-1]; p3 = p[:-2, 2:]; p4 = p[1:-1, 2:]; p5 = p[2:, 2:]
             p6 = p[2:, 1:-1]; p7 = p[2:, :-2]; p8 = p[1:-1, :-2]; p9 = p[:-2, :-2]
             ring = [p2, p3, p4, p5, p6, p7, p8, p9, p2]
-            neighbours = np.sum(np.stack(ring[:8]).astype(np.int32), axis=0)
-            transitions = sum(((ring[k] == 0) & (ring[k + 1] == 1)).astype(np.int32) for k in range(8))
+            neighbours = p2 + p3 + p4 + p5 + p6 + p7 + p8 + p9
+            transitions = np.zeros_like(neighbours)
+            for k in range(8):
+                transitions += ring[k + 1] > ring[k]   # a 0 -> 1 step round the ring
             if sub_pass == 0:
                 cond = (p2 * p4 * p6 == 0) & (p4 * p6 * p8 == 0)
             else:
@@ -70,7 +86,8 @@ def zhang_suen_thinning(mask: np.ndarray, max_iterations: int = 10_000) -> np.nd
                 changed = True
         if not changed:
             break
-    return image[1:-1, 1:-1].astype(bool)
+    out[r0:r1, c0:c1] = image[1:-1, 1:-1].astype(bool)
+    return out
 
 
 _FOUR = [(-1, 0), (0, -1), (0, 1), (1, 0)]
@@ -176,9 +193,35 @@ def _length(xy: np.ndarray) -> float:
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
 
 
+def fill_small_holes(road: np.ndarray, resolution: float, max_area: float | None = None) -> np.ndarray:
+    """The mask with its holes (non-road regions not touching the grid border) smaller than
+    ``max_area`` m^2 filled.
+
+    ``None``: a disc as wide as the mask's median road width (twice the median boundary distance
+    on its skeleton). A hole that small is a traffic island, a lamp post or a labelling gap, not
+    a block or a roundabout's centre, and thinning would ring it with a loop of links.
+    """
+    road = np.asarray(road, dtype=bool)
+    labels, count = ndi.label(~road)
+    if count == 0:
+        return road
+    on_border = np.unique(np.r_[labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    areas = np.bincount(labels.ravel(), minlength=count + 1) * resolution ** 2
+    if max_area is None:
+        skeleton = zhang_suen_thinning(road)
+        if not skeleton.any():
+            return road
+        width = 2.0 * float(np.median(unsigned_boundary_distance(road, resolution)[skeleton])) + 0.5 * resolution
+        max_area = math.pi * (0.5 * width) ** 2
+    small = areas < max_area
+    small[0] = False
+    small[on_border] = False
+    return road | small[labels]
+
+
 def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_branch_length: float | None = None,
                                control_spacing: float = 3.0, min_link_length: float | None = None,
-                               prefix: str = 'skeleton') -> list[RoadLink]:
+                               prefix: str = 'skeleton', max_hole_area: float | None = None) -> list[RoadLink]:
     """Road links along the centre lines of a road mask (module docstring: the steps).
 
     Args:
@@ -191,6 +234,8 @@ def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_bra
         min_link_length: an isolated piece (free at both ends) shorter than this (m) is dropped;
             ``None``: its own width (a blob, not a road).
         prefix: link ids are ``{prefix}_{n}``.
+        max_hole_area: holes in the mask smaller than this (m^2) are filled first
+            (:func:`fill_small_holes`; ``None``: a disc of the median road width).
 
     Raises :class:`RoadPriorError` if no link is left.
     """
@@ -202,6 +247,7 @@ def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_bra
     if not control_spacing > 0.0:
         raise RoadPriorError(f'control_spacing must be positive, got {control_spacing!r}')
     res = geometry.resolution
+    road = fill_small_holes(road, res, max_hole_area)
     boundary = unsigned_boundary_distance(road, res)
     cells, adjacency = skeleton_graph(zhang_suen_thinning(road))
     if cells.size < 2:
@@ -267,24 +313,13 @@ def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_bra
                 cells_list = cells_list[1:]
         branch.cells = cells_list
 
-    # (5b) two junctions joined by a branch shorter than the road width are one junction; the
-    # bridge's cells join the junction, so the links meeting there end at its centre.
-    for branch in list(branches):
-        a, b = branch.start, branch.end
-        if a < n_junctions and b < n_junctions and a != b and length(branch) < max(width_at(a), width_at(b)):
-            members[a] += members.pop(b) + branch.cells
-            branches.remove(branch)
-            for other in branches:
-                other.start = a if other.start == b else other.start
-                other.end = a if other.end == b else other.end
-
     # (6, geometry) each branch runs from its start junction's centre to its end junction's.
     for branch in branches:
         head = [centre(branch.start)] if branch.start < n_junctions else []
         tail = [centre(branch.end)] if branch.end < n_junctions else []
         branch.xy = np.array(head + list(cell_xy[branch.cells]) + tail)
 
-    # (5c) a junction left with exactly two branch ends joins them.
+    # (5b) a junction left with exactly two branch ends joins them.
     for node in list(members):
         around = incidence(node, branches)
         if len(around) != 2 or around[0] is around[1]:
