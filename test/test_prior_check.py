@@ -66,6 +66,10 @@ def test_links_elsewhere_or_missing_are_problems(tmp_path, osm_prior):
     (empty / 'road_links.yaml').write_text(yaml.safe_dump({'frame_id': 'map', 'links': []}))
     report = check_prior(osm_prior[0] / 'road_map.yaml', empty / 'road_links.yaml')
     assert not report.usable and any('no road links' in text for text in report.problems)
+    (empty / 'road_links.yaml').write_text(yaml.safe_dump({'frame_id': 'odom', 'links': [
+        {'id': 'a', 'width': 5.0, 'points': [[0, 0], [10, 0]]}]}))
+    report = check_prior(osm_prior[0] / 'road_map.yaml', empty / 'road_links.yaml')
+    assert not report.usable and any("frame 'odom', expected 'map'" in text for text in report.problems)
     report = check_prior(tmp_path / 'missing.yaml', tmp_path / 'missing_links.yaml')
     assert not report.usable and len(report.problems) == 2
     assert all('\n' not in text for text in report.problems)

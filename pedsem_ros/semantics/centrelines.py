@@ -48,7 +48,7 @@ from pedsem_ros.semantics.road_prior import (
     unsigned_boundary_distance,
 )
 
-__all__ = ['zhang_suen_thinning', 'skeleton_graph', 'fill_small_holes', 'centreline_links_from_mask']
+__all__ = ['zhang_suen_thinning', 'skeleton_graph', 'median_width', 'fill_small_holes', 'centreline_links_from_mask']
 
 
 def zhang_suen_thinning(mask: np.ndarray, max_iterations: int = 10_000) -> np.ndarray:
@@ -193,30 +193,163 @@ def _length(xy: np.ndarray) -> float:
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
 
 
+def median_width(road: np.ndarray, resolution: float, skeleton: np.ndarray | None = None,
+                 boundary: np.ndarray | None = None) -> float:
+    """Median road width of a mask, m: twice the median boundary distance on its skeleton, plus
+    half a cell (skeleton cells sit on cell centres). ``skeleton`` / ``boundary`` save recomputing."""
+    skeleton = zhang_suen_thinning(road) if skeleton is None else skeleton
+    boundary = unsigned_boundary_distance(road, resolution) if boundary is None else boundary
+    if not skeleton.any():
+        return resolution
+    return 2.0 * float(np.median(boundary[skeleton])) + 0.5 * resolution
+
+
 def fill_small_holes(road: np.ndarray, resolution: float, max_area: float | None = None) -> np.ndarray:
     """The mask with its holes (non-road regions not touching the grid border) smaller than
     ``max_area`` m^2 filled.
 
-    ``None``: a disc as wide as the mask's median road width (twice the median boundary distance
-    on its skeleton). A hole that small is a traffic island, a lamp post or a labelling gap, not
-    a block or a roundabout's centre, and thinning would ring it with a loop of links.
+    ``None``: a disc as wide as the mask's :func:`median_width`. A hole that small is a traffic
+    island, a lamp post or a labelling gap, not a block or a roundabout's centre, and thinning
+    would ring it with a loop of links.
     """
     road = np.asarray(road, dtype=bool)
     labels, count = ndi.label(~road)
     if count == 0:
         return road
-    on_border = np.unique(np.r_[labels[0], labels[-1], labels[:, 0], labels[:, -1]])
-    areas = np.bincount(labels.ravel(), minlength=count + 1) * resolution ** 2
     if max_area is None:
-        skeleton = zhang_suen_thinning(road)
-        if not skeleton.any():
-            return road
-        width = 2.0 * float(np.median(unsigned_boundary_distance(road, resolution)[skeleton])) + 0.5 * resolution
-        max_area = math.pi * (0.5 * width) ** 2
-    small = areas < max_area
+        max_area = math.pi * (0.5 * median_width(road, resolution)) ** 2
+    on_border = np.unique(np.r_[labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    small = np.bincount(labels.ravel(), minlength=count + 1) * resolution ** 2 < max_area
     small[0] = False
     small[on_border] = False
     return road | small[labels]
+
+
+@dataclasses.dataclass
+class _Skeleton:
+    """The skeleton graph with its cells' positions (m) and boundary distances (m), and junctions."""
+
+    adjacency: sp.csr_array
+    xy: np.ndarray              # (n, 2)
+    boundary: np.ndarray        # (n,)
+    border: np.ndarray          # (n,) bool: the cell's inscribed disc reaches the grid border
+    junction_label: np.ndarray  # (n,) junction id, -1 on chains
+    members: dict[int, list[int]]   # junction id -> its cells
+    resolution: float
+
+    @property
+    def n_junctions(self) -> int:
+        return len(self.members)
+
+    def width_at(self, node: int) -> float:
+        """Road width at a junction, m: twice the largest boundary distance of its cells, plus a cell."""
+        return float(2.0 * np.max(self.boundary[self.members[node]]) + self.resolution)
+
+    def centre(self, node: int) -> np.ndarray:
+        return self.xy[self.members[node]].mean(axis=0)
+
+    def path_xy(self, branch: _Branch) -> np.ndarray:
+        """The branch's cells, from its start junction's centre to its end junction's."""
+        head = [self.centre(branch.start)] if branch.start < self.n_junctions else []
+        tail = [self.centre(branch.end)] if branch.end < self.n_junctions else []
+        return np.array(head + list(self.xy[branch.cells]) + tail)
+
+
+def _skeleton(road: np.ndarray, geometry: GridGeometry, max_hole_area: float | None) -> _Skeleton:
+    res = geometry.resolution
+    skeleton = zhang_suen_thinning(road)
+    boundary = unsigned_boundary_distance(road, res)
+    if max_hole_area is None:
+        max_hole_area = math.pi * (0.5 * median_width(road, res, skeleton, boundary)) ** 2
+    filled = fill_small_holes(road, res, max_hole_area)
+    if np.count_nonzero(filled) != np.count_nonzero(road):
+        road, skeleton = filled, zhang_suen_thinning(filled)
+        boundary = unsigned_boundary_distance(road, res)
+    cells, adjacency = skeleton_graph(skeleton)
+    if cells.size < 2:
+        raise RoadPriorError('the road mask is too thin or small to have a centre line')
+    rows, cols = np.divmod(cells, geometry.width)
+    cell_boundary = boundary[rows, cols]
+    border = np.minimum.reduce([rows, cols, geometry.height - 1 - rows, geometry.width - 1 - cols]) * res + 0.5 * res
+    junction_cells = np.flatnonzero(np.diff(adjacency.indptr) >= 3)
+    junction_label = np.full(cells.size, -1, dtype=np.int64)
+    members: dict[int, list[int]] = {}
+    if junction_cells.size:
+        _, labels = csgraph.connected_components(adjacency[junction_cells][:, junction_cells], directed=False)
+        junction_label[junction_cells] = labels
+        for cell, label in zip(junction_cells.tolist(), labels.tolist()):
+            members.setdefault(label, []).append(cell)
+    return _Skeleton(adjacency, np.column_stack(geometry.cell_to_world(rows, cols)), cell_boundary,
+                     border <= cell_boundary + res, junction_label, members, res)
+
+
+def _ends_at(branches: list[_Branch]) -> dict[int, list[_Branch]]:
+    """Node -> the branches ending there (a loop branch twice)."""
+    ends: dict[int, list[_Branch]] = {}
+    for branch in branches:
+        ends.setdefault(branch.start, []).append(branch)
+        ends.setdefault(branch.end, []).append(branch)
+    return ends
+
+
+def _drop_spurs(graph: _Skeleton, branches: list[_Branch], min_branch_length: float | None) -> list[_Branch]:
+    """(5) Free-ended branches shorter than the road width at their junction (or
+    ``min_branch_length``), and loops at one junction shorter than pi times its width (round a
+    hole narrower than the road, not a ring road)."""
+    ends = _ends_at(branches)
+    n = graph.n_junctions
+
+    def is_spur(branch: _Branch) -> bool:
+        fixed = [node for node in (branch.start, branch.end) if node < n]
+        length = _length(graph.path_xy(branch))
+        if len(fixed) == 1:
+            limit = graph.width_at(fixed[0]) if min_branch_length is None else min_branch_length
+            return length < limit and len(ends[fixed[0]]) >= 3
+        if len(fixed) == 2 and fixed[0] == fixed[1]:
+            return length < math.pi * graph.width_at(fixed[0])
+        return False
+    return [branch for branch in branches if not is_spur(branch)]
+
+
+def _trim_at_border(graph: _Skeleton, branches: list[_Branch]) -> None:
+    """(5) Free ends whose inscribed disc reaches the grid border are trimmed back (in place).
+
+    The border cuts a road that leaves the grid, and thinning bends the skeleton into the cut's
+    corner. Done after the spur test, which must see the whole branch.
+    """
+    n = graph.n_junctions
+    for branch in branches:
+        cells = branch.cells
+        if branch.end >= n:
+            while len(cells) > 2 and graph.border[cells[-1]]:
+                cells = cells[:-1]
+        if branch.start >= n:
+            while len(cells) > 2 and graph.border[cells[0]]:
+                cells = cells[1:]
+        branch.cells = cells
+
+
+def _join_through(graph: _Skeleton, branches: list[_Branch]) -> list[_Branch]:
+    """(5) A junction left with exactly two branch ends joins the two branches into one."""
+    for branch in branches:
+        branch.xy = graph.path_xy(branch)
+    ends = _ends_at(branches)
+    alive = {id(branch): branch for branch in branches}
+    for node in range(graph.n_junctions):
+        around = [branch for branch in ends.get(node, []) if id(branch) in alive]
+        if len(around) != 2 or around[0] is around[1]:
+            continue
+        first, second = around
+        if first.end != node:
+            first = _Branch(first.end, first.start, first.cells[::-1], first.xy[::-1])
+        if second.start != node:
+            second = _Branch(second.end, second.start, second.cells[::-1], second.xy[::-1])
+        joined = _Branch(first.start, second.end, first.cells + second.cells, np.vstack([first.xy, second.xy[1:]]))
+        del alive[id(around[0])], alive[id(around[1])]
+        alive[id(joined)] = joined
+        for far_node in (joined.start, joined.end):   # the joined branch now ends where they did
+            ends[far_node] = [joined if b is around[0] or b is around[1] else b for b in ends.get(far_node, [])]
+    return list(alive.values())
 
 
 def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_branch_length: float | None = None,
@@ -247,97 +380,19 @@ def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_bra
     if not control_spacing > 0.0:
         raise RoadPriorError(f'control_spacing must be positive, got {control_spacing!r}')
     res = geometry.resolution
-    road = fill_small_holes(road, res, max_hole_area)
-    boundary = unsigned_boundary_distance(road, res)
-    cells, adjacency = skeleton_graph(zhang_suen_thinning(road))
-    if cells.size < 2:
-        raise RoadPriorError('the road mask is too thin or small to have a centre line')
-    rows, cols = np.divmod(cells, geometry.width)
-    cell_xy = np.column_stack(geometry.cell_to_world(rows, cols))
-    cell_boundary = boundary[rows, cols]
+    graph = _skeleton(road, geometry, max_hole_area)
+    branches, loops = _branches(graph.adjacency, graph.junction_label, graph.n_junctions)
+    branches = _drop_spurs(graph, branches, min_branch_length)
+    _trim_at_border(graph, branches)
+    branches = _join_through(graph, branches)
 
-    junction_cells = np.flatnonzero(np.diff(adjacency.indptr) >= 3)
-    junction_label = np.full(cells.size, -1, dtype=np.int64)
-    n_junctions = 0
-    if junction_cells.size:
-        n_junctions, labels = csgraph.connected_components(adjacency[junction_cells][:, junction_cells],
-                                                           directed=False)
-        junction_label[junction_cells] = labels
-    members: dict[int, list[int]] = {j: [] for j in range(n_junctions)}
-    for cell in junction_cells:
-        members[int(junction_label[cell])].append(int(cell))
-
-    def width_at(node: int) -> float:
-        """Road width at a junction, m: twice the largest boundary distance of its cells."""
-        return float(2.0 * np.max(cell_boundary[members[node]]) + res)
-
-    def centre(node: int) -> np.ndarray:
-        return cell_xy[members[node]].mean(axis=0)
-
-    def length(branch: _Branch) -> float:
-        ends = [cell_xy[members[n]].mean(axis=0) for n in (branch.start,) if n < n_junctions]
-        tail = [cell_xy[members[n]].mean(axis=0) for n in (branch.end,) if n < n_junctions]
-        return _length(np.array(ends + list(cell_xy[branch.cells]) + tail))
-
-    def incidence(node: int, among: list[_Branch]) -> list[_Branch]:
-        """Branches at ``node``, a loop branch (both ends there) twice."""
-        return [b for b in among if b.start == node] + [b for b in among if b.end == node]
-
-    branches, loops = _branches(adjacency, junction_label, n_junctions)
-    # (5a) spurs: free-ended branches shorter than the road width at their junction; and loops
-    # at one junction shorter than pi times that width (around a hole in the mask narrower than
-    # the road, not a ring road).
-    def is_spur(branch: _Branch) -> bool:
-        fixed = [n for n in (branch.start, branch.end) if n < n_junctions]
-        if len(fixed) == 1:
-            limit = width_at(fixed[0]) if min_branch_length is None else min_branch_length
-            return length(branch) < limit and len(incidence(fixed[0], branches)) >= 3
-        if len(fixed) == 2 and fixed[0] == fixed[1]:
-            return length(branch) < np.pi * width_at(fixed[0])
-        return False
-    branches = [b for b in branches if not is_spur(b)]
-
-    # (5a') where a road leaves the grid, the border cuts it and thinning bends the skeleton into
-    # the cut's corner: free ends are trimmed back to the first cell whose inscribed disc (radius
-    # = its boundary distance) does not reach the border. After the spur test, which must see
-    # the whole branch: a road leaving the grid close to a junction is not a spur.
-    border = np.minimum.reduce([rows, cols, geometry.height - 1 - rows, geometry.width - 1 - cols]) * res + 0.5 * res
-    touches_border = border <= cell_boundary + res
-    for branch in branches:
-        cells_list = branch.cells
-        if branch.end >= n_junctions:
-            while len(cells_list) > 2 and touches_border[cells_list[-1]]:
-                cells_list = cells_list[:-1]
-        if branch.start >= n_junctions:
-            while len(cells_list) > 2 and touches_border[cells_list[0]]:
-                cells_list = cells_list[1:]
-        branch.cells = cells_list
-
-    # (6, geometry) each branch runs from its start junction's centre to its end junction's.
-    for branch in branches:
-        head = [centre(branch.start)] if branch.start < n_junctions else []
-        tail = [centre(branch.end)] if branch.end < n_junctions else []
-        branch.xy = np.array(head + list(cell_xy[branch.cells]) + tail)
-
-    # (5b) a junction left with exactly two branch ends joins them.
-    for node in list(members):
-        around = incidence(node, branches)
-        if len(around) != 2 or around[0] is around[1]:
-            continue
-        first, second = around
-        if first.end != node:
-            first = _Branch(first.end, first.start, first.cells[::-1], first.xy[::-1])
-        if second.start != node:
-            second = _Branch(second.end, second.start, second.cells[::-1], second.xy[::-1])
-        joined = _Branch(first.start, second.end, first.cells + second.cells, np.vstack([first.xy, second.xy[1:]]))
-        branches = [b for b in branches if b is not around[0] and b is not around[1]] + [joined]
-
-    pieces = [(b.cells, b.xy, b.start >= n_junctions and b.end >= n_junctions) for b in branches]
-    pieces += [(loop, cell_xy[loop + [loop[0]]], True) for loop in loops]
+    n = graph.n_junctions
+    pieces = [(b.cells, b.xy, b.start >= n and b.end >= n) for b in branches]
+    pieces += [(loop, graph.xy[loop + [loop[0]]], True) for loop in loops]
     links: list[RoadLink] = []
     for path_cells, xy, alone in pieces:
         arc = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xy, axis=0).T))]
-        width = max(float(2.0 * np.median(cell_boundary[path_cells]) + 0.5 * res), res)
+        width = max(float(2.0 * np.median(graph.boundary[path_cells]) + 0.5 * res), res)
         limit = width if min_link_length is None else min_link_length
         if arc[-1] < res or (alone and arc[-1] < limit):
             continue

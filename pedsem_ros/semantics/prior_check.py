@@ -3,7 +3,8 @@
 :func:`check_prior` reads ``road_map.yaml`` and ``road_links.yaml`` and reports, each as one
 line, the problems that make the semantic layers impossible or meaningless:
 
-* a file that does not parse, a link that cannot be a spline, no link at all;
+* a file that does not parse, links in another frame than the map, a link that cannot be a
+  spline, no link at all;
 * a road mask with no road cell or no non-road cell (no road boundary);
 * links off the road surface: the fraction of link samples (every half cell) that fall on road
   cells, among those on the grid. A centre line lies on its road except where it crosses a
@@ -91,7 +92,8 @@ def check_prior(road_map_yaml: str | os.PathLike, road_links_yaml: str | os.Path
         report.problems.append(str(err))
     links = []
     try:
-        links = load_road_links(road_links_yaml, expected_frame=None)
+        links = load_road_links(road_links_yaml, expected_frame=None if report.geometry is None
+                                else report.geometry.frame_id)
     except RoadPriorError as err:
         report.problems.append(str(err))
     report.link_count = len(links)
