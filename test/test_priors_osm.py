@@ -223,3 +223,15 @@ def test_semantic_mapping_on_the_osm_prior(built):
     match = match_points(np.array([o.position for o in result.ee_objects]),
                          np.array([[x_cross, -half], [x_cross, half]]), 3.0)
     assert match.recall == 1.0 and match.precision == 1.0
+
+
+def test_a_node_missing_from_the_extract_ends_the_way_there(tmp_path):
+    partial = tmp_path / 'partial.osm'
+    partial.write_text('<osm version="0.6">'
+                       + ''.join(f'<node id="{i}" lat="{47.3769 + 1e-4 * i}" lon="8.5417"/>' for i in (1, 2, 4, 5))
+                       + '<way id="9">' + ''.join(f'<nd ref="{i}"/>' for i in range(1, 6))
+                       + '<tag k="highway" v="residential"/></way></osm>')
+    centrelines, _ = osm_centrelines(read_osm_ways(partial), LocalFrame(LAT0, LON0))
+    assert [c.link_id for c in centrelines] == ['way9_0', 'way9_1']
+    assert [len(c.points) for c in centrelines] == [2, 2]
+    assert centrelines[1].points[0, 1] - centrelines[0].points[-1, 1] == pytest.approx(22.24, abs=0.05)
