@@ -235,3 +235,32 @@ def test_a_node_missing_from_the_extract_ends_the_way_there(tmp_path):
     assert [c.link_id for c in centrelines] == ['way9_0', 'way9_1']
     assert [len(c.points) for c in centrelines] == [2, 2]
     assert centrelines[1].points[0, 1] - centrelines[0].points[-1, 1] == pytest.approx(22.24, abs=0.05)
+
+
+def test_a_roundabout_way_is_split_at_its_arms(tmp_path):
+    """A closed junction=roundabout way of 12 nodes (radius 15 m) with four arms on every third node."""
+    metres_lat = 111_195.0
+    metres_lon = metres_lat * math.cos(math.radians(LAT0))
+
+    def node(node_id, east, north):
+        return f'<node id="{node_id}" lat="{LAT0 + north / metres_lat:.8f}" lon="{LON0 + east / metres_lon:.8f}"/>'
+
+    ring = [(i + 1, 15.0 * math.cos(2 * math.pi * i / 12), 15.0 * math.sin(2 * math.pi * i / 12)) for i in range(12)]
+    arms = [(100 + i, 60.0 * math.cos(2 * math.pi * 3 * i / 12), 60.0 * math.sin(2 * math.pi * 3 * i / 12))
+            for i in range(4)]
+    text = '<osm version="0.6">' + ''.join(node(*n) for n in ring + arms)
+    text += ('<way id="1">' + ''.join(f'<nd ref="{i}"/>' for i in list(range(1, 13)) + [1])
+             + '<tag k="highway" v="primary"/><tag k="junction" v="roundabout"/><tag k="oneway" v="yes"/></way>')
+    for i in range(4):
+        text += (f'<way id="{10 + i}"><nd ref="{1 + 3 * i}"/><nd ref="{100 + i}"/>'
+                 '<tag k="highway" v="residential"/></way>')
+    path = tmp_path / 'roundabout.osm'
+    path.write_text(text + '</osm>')
+    centrelines, junctions = osm_centrelines(read_osm_ways(path), LocalFrame(LAT0, LON0))
+    assert junctions == {1, 4, 7, 10}
+    quarters = [c for c in centrelines if c.link_id.startswith('way1_')]
+    assert len(quarters) == 4 and len(centrelines) == 8
+    for quarter in quarters:            # each quarter ring: 4 nodes, 15 m from the centre
+        assert len(quarter.points) == 4
+        assert np.allclose(np.hypot(*quarter.points.T), 15.0, rtol=0.005)
+    assert all(c.width == pytest.approx(3.25) for c in quarters)   # oneway primary: one lane
