@@ -144,3 +144,12 @@ def test_cli_builds_priors_and_errors_are_one_line(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith('pedsem prior') and 'Traceback' not in err[0], (argv, err)
     assert (tmp_path / 'a_file').read_text() == 'keep me'
+    # Usage errors too: one line, exit status 1.
+    for argv in (['prior', 'from-osm', str(OSM), '--origin', 'north', '8', '--resolution', '1', '--out', 'x'],
+                 ['prior', 'from-osm', str(OSM), '--origin', *ORIGIN, '--resolution', '-1', '--out', 'x'],
+                 ['prior', 'from-mask', 'labels.png']):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and 'error:' in err[0], err

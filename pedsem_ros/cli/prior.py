@@ -49,13 +49,21 @@ def _non_negative(text: str) -> float:
     return value
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit status 1."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f'{self.prog}: error: {message} (see {self.prog} --help)', file=sys.stderr)
+        raise SystemExit(EXIT_ERROR)
+
+
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``pedsem prior`` and its subcommands."""
     from ..priors.network import DEFAULT_MARGIN_M
 
     p = subparsers.add_parser('prior', help='build a road prior (OSM, mask, GeoJSON) or check one',
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest='prior_command', metavar='COMMAND', required=True)
+    sub = p.add_subparsers(dest='prior_command', metavar='COMMAND', required=True, parser_class=_OneLineParser)
     margin_help = (f'grid margin around the roads, m (default {DEFAULT_MARGIN_M:g}: about the range of the laser '
                    'scanners the detector is made for, beyond which no pedestrian is seen from the road)')
 
