@@ -126,3 +126,20 @@ def test_geojson_errors_are_one_line(tmp_path):
         assert '\n' not in str(info.value)
     with pytest.raises(PriorBuildError, match='cannot read'):
         prior_from_geojson(tmp_path / 'missing.geojson', RES)
+
+
+def test_geojson_polygon_holes_and_the_cli(tmp_path):
+    from pedsem_ros.cli.main import main
+    from pedsem_ros.semantics.prior_check import check_prior, prior_files
+    square = [[0, 0], [40, 0], [40, 40], [0, 40], [0, 0]]
+    hole = [[15, 15], [25, 15], [25, 25], [15, 25], [15, 15]]
+    strip = [[60, 0], [70, 0], [70, 40], [60, 40], [60, 0]]
+    path = tmp_path / 'plaza.geojson'
+    path.write_text(json.dumps(_feature('MultiPolygon', [[square, hole], [strip]])))
+    built = prior_from_geojson(path, RES, margin=5.0)
+    assert np.count_nonzero(built.road) * RES ** 2 == pytest.approx(1600 - 100 + 400, rel=0.01)
+    x, y = built.geometry.cell_centres()
+    assert not built.road[(np.abs(x - 20) < 4) & (np.abs(y - 20) < 4)].any()
+    assert main(['prior', 'from-geojson', str(path), '--resolution', str(RES), '--margin', '5',
+                 '--out', str(tmp_path / 'prior')]) == 0
+    assert check_prior(*prior_files(tmp_path / 'prior')).usable
