@@ -153,3 +153,23 @@ def test_cli_builds_priors_and_errors_are_one_line(tmp_path, capsys):
         assert info.value.code == 1
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and 'error:' in err[0], err
+
+
+def test_bag_positions_prefer_localisation_over_odometry(tmp_path):
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+
+    from pedsem_ros.bag import BagWriter
+    from pedsem_ros.cli.prior import bag_positions
+    with BagWriter(tmp_path / 'bag') as bag:
+        for index in range(5):
+            odom = Odometry()
+            odom.pose.pose.position.x = 1000.0 + index
+            bag.write('/odom', odom, 10 ** 9 + index)
+            pose = PoseWithCovarianceStamped()
+            pose.header.frame_id = 'map'
+            pose.pose.pose.position.x, pose.pose.pose.position.y = float(index), 2.0
+            bag.write('/localization/pose', pose, 10 ** 9 + index)
+    xy, source = bag_positions([tmp_path / 'bag'])
+    assert source == 'localisation poses'
+    assert np.allclose(xy, np.column_stack([np.arange(5.0), np.full(5, 2.0)]))
