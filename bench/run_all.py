@@ -28,6 +28,7 @@ BENCHMARKS: dict[str, tuple[list[str], bool]] = {
     'bench_activity_clustering': ([], True),
     'bench_activity_gp': ([], True),
     'bench_semantics_pipeline': ([], True),
+    'bench_priors': ([], True),
     'bench_message_codecs': ([], True),
     'bench_replay': ([], True),
     'bench_live_delivery': (['--seconds', '20'], True),
