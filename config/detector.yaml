@@ -34,6 +34,10 @@ detector_node:
     laser_max_beam_gap: 2
     # laser: fewest returns in a cluster [1 .. 100]
     laser_min_points: 3
+    # laser: returns nearer than this (or the scan's range_min) are ignored, m [0.0 .. 1000.0]
+    laser_min_range: 0.0
+    # laser: returns at or beyond this are ignored, m; 0 = the scan's range_max [0.0 .. 1000.0]
+    laser_max_range: 0.0
     # laser: widest cluster classified as a leg, m [0.05 .. 3.0]
     max_cluster_width: 0.6
     # laser: leg probability below which a cluster is not used [0.0 .. 1.0]

@@ -216,3 +216,43 @@ def test_laser_pose_default_transform_identity(leg_detector):
     engine = DetectionEngine(laser=leg_detector)
     assert np.allclose(engine.laser_pose.translation, 0.0)
     assert isinstance(engine.lidar_pose, Transform3D)
+
+
+def test_max_and_min_range_keep_only_the_people_inside_the_interval(leg_detector):
+    rng = np.random.default_rng(3)
+    people = np.array([[1.0, 0.3], [2.5, -1.0], [4.5, 1.0]])  # 1.04, 2.69 and 4.61 m away
+    r = person_scan(people, rng, clutter=False)
+
+    def found(detector):
+        hyp = detector.detect(r, ANGLE_MIN, INC, 0.05, 30.0)
+        confident = hyp.xy[hyp.score >= 0.5]
+        d = np.hypot(confident[:, None, 0] - people[None, :, 0], confident[:, None, 1] - people[None, :, 1])
+        return (d.min(axis=0) < 0.15).tolist() if confident.size else [False] * len(people)
+
+    model = leg_detector.model
+    assert found(leg_detector) == [True, True, True]
+    # Default 0 = the scan's range_max: the same detections as a limit at the scan's own 30 m.
+    same = LaserPersonDetector(model, LaserDetectorParams(max_range=30.0)).detect(r, ANGLE_MIN, INC, 0.05, 30.0)
+    ref = leg_detector.detect(r, ANGLE_MIN, INC, 0.05, 30.0)
+    np.testing.assert_array_equal(same.xy, ref.xy)
+    np.testing.assert_array_equal(same.score, ref.score)
+    assert found(LaserPersonDetector(model, LaserDetectorParams(max_range=4.0))) == [True, True, False]
+    assert found(LaserPersonDetector(model, LaserDetectorParams(min_range=2.0))) == [False, True, True]
+    assert found(LaserPersonDetector(model, LaserDetectorParams(min_range=2.0, max_range=4.0))) == [False, True, False]
+    # No return of the farthest person is used: nothing at all is hypothesised beyond 4 m.
+    far = LaserPersonDetector(model, LaserDetectorParams(max_range=4.0)).detect(r, ANGLE_MIN, INC, 0.05, 30.0)
+    assert np.all(np.hypot(far.xy[:, 0], far.xy[:, 1]) < 4.0)
+    # The scan's own limit still applies when it is the nearer one.
+    det = LaserPersonDetector(model, LaserDetectorParams(max_range=40.0))
+    assert det.range_interval(0.05, 30.0) == (0.05, 30.0)
+    assert det.range_interval(0.05, 3.0) == (0.05, 3.0)
+
+
+def test_range_interval_parameters_are_checked(leg_detector):
+    with pytest.raises(ValueError, match='min_range'):
+        LaserDetectorParams(min_range=5.0, max_range=3.0)
+    with pytest.raises(ValueError, match='max_range'):
+        LaserDetectorParams(max_range=-1.0)
+    det = LaserPersonDetector(leg_detector.model, LaserDetectorParams(min_range=40.0))
+    with pytest.raises(ScanError, match='does not meet'):
+        det.detect(np.full(N_BEAMS, 5.0), ANGLE_MIN, INC, 0.05, 30.0)

@@ -101,3 +101,26 @@ def test_bad_inputs_raise():
         precision_recall(np.zeros(2), np.zeros((3, 2)), np.zeros(2), np.zeros(1), np.zeros((1, 2)))
     with pytest.raises(ValueError):
         pr_curve(np.zeros(1), np.array([[np.nan, 0.0]]), np.zeros(1), np.zeros(1), np.zeros((1, 2)))
+
+
+def test_range_bands_count_people_and_detections_in_their_own_band():
+    from pedsem_ros.evaluation.detection_metrics import range_bands
+    # frame 0: people at 1 m (found) and 3 m (missed); frame 1: a person at 3.9 m found by a
+    # detection at 4.1 m (the next band); frame 2: a false alarm at 7 m, and a detection below the threshold at 1 m.
+    gt_frame = np.array([0, 0, 1])
+    gt_xy = np.array([[1.0, 0.0], [0.0, 3.0], [3.9, 0.0]])
+    det_frame = np.array([0, 1, 2, 2])
+    det_xy = np.array([[1.1, 0.0], [4.1, 0.0], [0.0, -7.0], [1.0, 0.0]])
+    score = np.array([0.9, 0.8, 0.7, 0.2])
+    bands = range_bands(det_frame, det_xy, score, gt_frame, gt_xy, edges=[0.0, 2.0, 4.0, 6.0, 8.0], radius=0.5,
+                        threshold=0.5)
+    got = [(b.low, b.high, b.n_gt, b.gt_found, b.n_det, b.det_true) for b in bands]
+    assert got == [(0.0, 2.0, 1, 1, 1, 1), (2.0, 4.0, 2, 1, 0, 0), (4.0, 6.0, 0, 0, 1, 1), (6.0, 8.0, 0, 0, 1, 0)]
+    assert bands[1].recall == 0.5 and bands[3].precision == 0.0
+    assert np.isnan(bands[2].recall) and np.isnan(bands[1].precision)
+    # Summed over bands that hold everything, the counts are those of precision_recall.
+    pr = precision_recall(det_frame, det_xy, score, gt_frame, gt_xy, radius=0.5, threshold=0.5)
+    assert sum(b.gt_found for b in bands) == pr.tp == sum(b.det_true for b in bands)
+    assert sum(b.n_det for b in bands) == pr.tp + pr.fp
+    with pytest.raises(ValueError, match='increasing'):
+        range_bands(det_frame, det_xy, score, gt_frame, gt_xy, edges=[2.0, 1.0])

@@ -209,3 +209,8 @@ def test_parameters_are_validated_and_applied(ros, rng, worker):
     assert all(r.successful for r in ok)
     assert node.engine.min_confidence == 0.99
     assert node.engine.laser.params.single_leg_weight == 0.0
+    ok = node.set_parameters([Parameter('laser_min_range', value=0.5), Parameter('laser_max_range', value=8.0)])
+    assert all(r.successful for r in ok)
+    assert node.engine.laser.params.min_range == 0.5 and node.engine.laser.params.max_range == 8.0
+    bad = node.set_parameters([Parameter('laser_min_range', value=9.0)])
+    assert not bad[0].successful and 'laser_max_range' in bad[0].reason

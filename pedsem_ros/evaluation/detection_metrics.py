@@ -136,6 +136,22 @@ def match_greedy(det_xy: np.ndarray, det_score: np.ndarray, gt_xy: np.ndarray,
     return match
 
 
+def _matched_hungarian(det_frame: np.ndarray, det_xy: np.ndarray, gt_frame: np.ndarray, gt_xy: np.ndarray,
+                       radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(det matched (N,) bool, gt matched (M,) bool) of Hungarian matching per frame."""
+    det_hit = np.zeros(det_xy.shape[0], dtype=bool)
+    gt_hit = np.zeros(gt_xy.shape[0], dtype=bool)
+    gt_by_frame = _frame_slices(gt_frame)
+    for f, di in _frame_slices(det_frame).items():  # loop over frames, not points
+        gi = gt_by_frame.get(f)
+        if gi is None:
+            continue
+        rows, cols = match_hungarian(det_xy[di], gt_xy[gi], radius)
+        det_hit[di[rows]] = True
+        gt_hit[gi[cols]] = True
+    return det_hit, gt_hit
+
+
 def precision_recall(det_frame: np.ndarray, det_xy: np.ndarray, det_score: np.ndarray,
                      gt_frame: np.ndarray, gt_xy: np.ndarray, radius: float = 0.5,
                      threshold: float = 0.5) -> PrecisionRecall:
@@ -143,21 +159,65 @@ def precision_recall(det_frame: np.ndarray, det_xy: np.ndarray, det_score: np.nd
     det_frame, det_xy, gt_frame, gt_xy, det_score = _check(det_frame, det_xy, gt_frame, gt_xy, det_score)
     keep = det_score >= threshold
     det_frame, det_xy = det_frame[keep], det_xy[keep]
-    det_by_frame = _frame_slices(det_frame)
-    gt_by_frame = _frame_slices(gt_frame)
-    tp = 0
-    for f, di in det_by_frame.items():  # loop over frames, not points
-        gi = gt_by_frame.get(f)
-        if gi is None:
-            continue
-        rows, _ = match_hungarian(det_xy[di], gt_xy[gi], radius)
-        tp += rows.size
+    det_hit, _ = _matched_hungarian(det_frame, det_xy, gt_frame, gt_xy, radius)
+    tp = int(det_hit.sum())
     fp = int(det_xy.shape[0] - tp)
     fn = int(gt_xy.shape[0] - tp)
     precision = tp / (tp + fp) if tp + fp else 0.0
     recall = tp / (tp + fn) if tp + fn else 0.0
     f1 = float(_f1(np.array([precision]), np.array([recall]))[0])
     return PrecisionRecall(int(tp), fp, fn, float(precision), float(recall), f1, float(threshold))
+
+
+@dataclass(frozen=True)
+class RangeBand:
+    """Figures of one range band [low, high) m at one threshold (Hungarian matching per frame).
+
+    n_gt, gt_found: labelled people in the band and those matched (by the person's range);
+    n_det, det_true: detections in the band and those matched (by the detection's range);
+    recall = gt_found / n_gt, precision = det_true / n_det (NaN when the band is empty).
+    """
+
+    low: float
+    high: float
+    n_gt: int
+    gt_found: int
+    n_det: int
+    det_true: int
+
+    @property
+    def recall(self) -> float:
+        return self.gt_found / self.n_gt if self.n_gt else float('nan')
+
+    @property
+    def precision(self) -> float:
+        return self.det_true / self.n_det if self.n_det else float('nan')
+
+
+def range_bands(det_frame: np.ndarray, det_xy: np.ndarray, det_score: np.ndarray,
+                gt_frame: np.ndarray, gt_xy: np.ndarray, edges: np.ndarray, radius: float = 0.5,
+                threshold: float = 0.5) -> list[RangeBand]:
+    """Recall and precision per range band (edges (B+1,) m, increasing) of the detections with
+    score >= threshold. Ranges are distances from the origin of the positions' frame (the sensor).
+
+    One matching over all detections, then binning: a person matched by a detection in the next
+    band counts as found in its own band, and that detection as true in its band.
+    """
+    det_frame, det_xy, gt_frame, gt_xy, det_score = _check(det_frame, det_xy, gt_frame, gt_xy, det_score)
+    edges = np.asarray(edges, dtype=np.float64)
+    if edges.ndim != 1 or edges.size < 2 or not np.all(np.diff(edges) > 0):
+        raise ValueError('edges must be at least two increasing ranges, m')
+    keep = det_score >= threshold
+    det_frame, det_xy = det_frame[keep], det_xy[keep]
+    det_hit, gt_hit = _matched_hungarian(det_frame, det_xy, gt_frame, gt_xy, radius)
+    det_band = np.searchsorted(edges, np.hypot(det_xy[:, 0], det_xy[:, 1]), side='right') - 1
+    gt_band = np.searchsorted(edges, np.hypot(gt_xy[:, 0], gt_xy[:, 1]), side='right') - 1
+    out = []
+    for b in range(edges.size - 1):  # a few bands
+        d, g = det_band == b, gt_band == b
+        out.append(RangeBand(float(edges[b]), float(edges[b + 1]), int(g.sum()), int(gt_hit[g].sum()),
+                             int(d.sum()), int(det_hit[d].sum())))
+    return out
 
 
 def pr_curve(det_frame: np.ndarray, det_xy: np.ndarray, det_score: np.ndarray,

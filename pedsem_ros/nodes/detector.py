@@ -21,6 +21,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, LaserScan, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
@@ -149,6 +151,10 @@ class DetectorNode(PedsemNode):
               min=0.0, max=0.2),
         Param('laser_max_beam_gap', 2, 'laser: returns more beams apart start a new cluster', min=1, max=50),
         Param('laser_min_points', 3, 'laser: fewest returns in a cluster', min=1, max=100),
+        Param('laser_min_range', 0.0, 'laser: returns nearer than this (or the scan\'s range_min) are ignored, m',
+              min=0.0, max=1000.0),
+        Param('laser_max_range', 0.0, 'laser: returns at or beyond this are ignored, m; 0 = the scan\'s range_max',
+              min=0.0, max=1000.0),
         Param('max_cluster_width', 0.6, 'laser: widest cluster classified as a leg, m', min=0.05, max=3.0),
         Param('min_leg_probability', 0.01, 'laser: leg probability below which a cluster is not used',
               min=0.0, max=1.0),
@@ -262,6 +268,18 @@ class DetectorNode(PedsemNode):
         config['leg_model_path'] = str(model_path(self.params.leg_model_path, LEG_MODEL))
         config['body_model_path'] = str(model_path(self.params.body_model_path, BODY_MODEL))
         return config
+
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        result = super()._validate_parameters(parameters)
+        if not result.successful:
+            return result
+        new = {p.name: p.value for p in parameters}
+        low = new.get('laser_min_range', self.params.laser_min_range)
+        high = new.get('laser_max_range', self.params.laser_max_range)
+        if high > 0.0 and not low < high:
+            return SetParametersResult(successful=False, reason=f'laser_min_range ({low} m) must be below '
+                                                                f'laser_max_range ({high} m)')
+        return result
 
     def on_parameters_changed(self, names: list[str]) -> None:
         # A new engine with the new values; it keeps the camera model, and what waits is published.

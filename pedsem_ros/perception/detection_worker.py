@@ -95,7 +95,8 @@ def build_engine(config: Mapping[str, Any]) -> DetectionEngine:
     if p.use_laser_scan:
         laser = LaserPersonDetector(
             TreeEnsembleClassifier.load(p.leg_model_path),
-            LaserDetectorParams(segmentation=segmentation('laser'), max_cluster_width=p.max_cluster_width,
+            LaserDetectorParams(segmentation=segmentation('laser'), min_range=p.laser_min_range,
+                                max_range=p.laser_max_range, max_cluster_width=p.max_cluster_width,
                                 min_leg_probability=p.min_leg_probability, max_leg_separation=p.max_leg_separation,
                                 single_leg_weight=p.single_leg_weight, nms_radius=p.nms_radius))
     if p.use_point_cloud:

@@ -2,10 +2,13 @@
 
 Two detectors share the segmentation, features and exported classifier:
 
-* :class:`LaserPersonDetector`, for a 2D ``LaserScan`` at leg height. Clusters are classified as
-  legs; a person hypothesis is either a pair of leg clusters at most ``max_leg_separation`` apart
-  (at their midpoint, score ``sqrt(p1 p2)``) or a single leg-like cluster (at its centroid, score
-  ``single_leg_weight * p``: the other leg occluded, or both legs merged into one cluster).
+* :class:`LaserPersonDetector`, for a 2D ``LaserScan`` at leg height. Returns outside
+  ``[min_range, max_range]`` are ignored. Clusters are classified as legs; a person hypothesis is
+  either a pair of leg clusters at most ``max_leg_separation`` apart (at their midpoint) or a
+  single leg-like cluster (at its centroid: the other leg occluded, or both legs merged into one
+  wide cluster). A model with a calibration (:mod:`~pedsem_ros.perception.score_calibration`)
+  scores each kind with its own Platt scaling, 0.5 being the best-F1 point on real labelled
+  people; without one, a pair scores ``sqrt(p1 p2)`` and a single ``single_leg_weight * p``.
 * :class:`LidarPersonDetector`, for a multi-layer ``PointCloud2`` (LD-MRS-like, waist height).
   Each layer is segmented, clusters are merged across layers, and each merged object is scored
   as a whole body by a classifier on :data:`~pedsem_ros.perception.features.GROUP_FEATURE_NAMES`.
@@ -21,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import expit
 
 from pedsem_ros.core.geometry import Transform3D, close_pairs
 from pedsem_ros.core.records import CAMERA_NO_VERDICT, DETECTION_DTYPE
@@ -40,6 +44,7 @@ from pedsem_ros.perception.features import (
     group_features,
 )
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier
+from pedsem_ros.perception.score_calibration import KIND_PAIR, KIND_SINGLE_NARROW, pair_log_odds
 from pedsem_ros.perception.segmentation import (
     ScanError,
     Segmentation,
@@ -112,15 +117,20 @@ def _feature_columns(model: TreeEnsembleClassifier, names: Sequence[str]) -> np.
 class LaserDetectorParams:
     """Parameters of :class:`LaserPersonDetector` (m, probabilities in [0, 1]).
 
+    min_range: returns nearer than this (or than the scan's range_min) are ignored, m.
+    max_range: returns at or beyond this (or the scan's range_max) are ignored, m; 0 = the
+        scan's range_max, so by default the sensor alone sets the limit.
     max_cluster_width: clusters wider than this are never legs (not classified).
     min_leg_probability: clusters below this leg probability are not used for hypotheses.
     max_leg_separation: largest centroid distance of two legs of one person.
-    single_leg_weight: factor on the score of a one-cluster hypothesis.
+    single_leg_weight: factor on the score of a one-cluster hypothesis (uncalibrated models only).
     nms_radius: hypotheses closer than this are one person.
     min_score: hypotheses below this score are dropped.
     """
 
     segmentation: SegmentationParams = field(default_factory=SegmentationParams)
+    min_range: float = 0.0
+    max_range: float = 0.0
     max_cluster_width: float = 0.6
     min_leg_probability: float = 0.01
     max_leg_separation: float = 0.6
@@ -132,6 +142,12 @@ class LaserDetectorParams:
         for name in ('max_cluster_width', 'max_leg_separation'):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f'{name} must be > 0')
+        if not (np.isfinite(self.min_range) and self.min_range >= 0.0):
+            raise ValueError(f'min_range must be >= 0, got {self.min_range}')
+        if not (np.isfinite(self.max_range) and self.max_range >= 0.0):
+            raise ValueError(f'max_range must be >= 0 (0 = the scan\'s range_max), got {self.max_range}')
+        if self.max_range > 0.0 and not self.min_range < self.max_range:
+            raise ValueError(f'min_range ({self.min_range} m) must be below max_range ({self.max_range} m)')
         for name in ('min_leg_probability', 'single_leg_weight', 'min_score'):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f'{name} must be in [0, 1]')
@@ -160,40 +176,83 @@ class LaserPersonDetector:
         prob = self.model.predict_proba(feats[:, self._columns]) if sub.n_clusters else np.zeros(0)
         return sub, feats, centroids, prob
 
+    def range_interval(self, range_min: float, range_max: float) -> tuple[float, float]:
+        """The returns used, ``[low, high)`` m: the scan's interval narrowed by min_range and max_range."""
+        p = self.params
+        high = min(range_max, p.max_range) if p.max_range > 0.0 else range_max
+        return max(range_min, p.min_range), high
+
+    def segment(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
+                range_min: float, range_max: float) -> Segmentation:
+        """The clusters of one scan no wider than max_cluster_width, within the range interval."""
+        low, high = self.range_interval(range_min, range_max)
+        if not low < high:
+            raise ScanError(f'no return can be used: the detector range [{self.params.min_range}, '
+                            f'{self.params.max_range}] m does not meet the scan\'s [{range_min}, {range_max}] m')
+        return segment_scan(ranges, angle_min, angle_increment, low, high, self.params.segmentation,
+                            max_width=self.params.max_cluster_width)
+
     def detect(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
                range_min: float, range_max: float) -> Hypotheses:
-        """Person hypotheses of one scan (ranges m, angles rad; NaN/inf/0/max-range returns ignored)."""
-        seg = segment_scan(ranges, angle_min, angle_increment, range_min, range_max, self.params.segmentation,
-                           max_width=self.params.max_cluster_width)
-        return self._hypotheses(seg)
+        """Person hypotheses of one scan (ranges m, angles rad; NaN/inf/0/max-range returns and
+        returns outside [min_range, max_range] ignored)."""
+        return self._hypotheses(self.segment(ranges, angle_min, angle_increment, range_min, range_max))
 
     def detect_segmentation(self, seg: Segmentation) -> Hypotheses:
-        """Person hypotheses from an existing single-layer segmentation."""
+        """Person hypotheses from an existing single-layer segmentation (its returns are taken as
+        they are: min_range and max_range act in :meth:`detect`)."""
         return self._hypotheses(seg.subset(seg.widths() <= self.params.max_cluster_width))
 
-    def _hypotheses(self, narrow: Segmentation) -> Hypotheses:
-        """Hypotheses from the clusters of ``narrow`` (none wider than max_cluster_width)."""
+    def candidates(self, narrow: Segmentation) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every hypothesis before suppression, from clusters no wider than max_cluster_width.
+
+        Returns (xy (H, 2) m, kind (H,) of :mod:`~pedsem_ros.perception.score_calibration`, raw
+        log-odds (H,), width (H,) m, n_points (H,)); singles first, then pairs. The raw log-odds
+        are the leg log-odds of a single and the log-odds of ``sqrt(p1 p2)`` of a pair.
+        """
+        empty = (np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
         if narrow.n_clusters == 0:
-            return Hypotheses.empty()
+            return empty
         p = self.params
-        sub, feats, centroids, prob = self._classify(narrow)
-        cand = (prob >= max(p.min_leg_probability, 1e-12)).nonzero()[0]
+        feats, centroids = cluster_features_and_centroids(narrow)
+        raw = self.model.decision_function(feats[:, self._columns])
+        cand = (expit(raw) >= max(p.min_leg_probability, 1e-12)).nonzero()[0]
         if cand.size == 0:
-            return Hypotheses.empty()
+            return empty
         c = centroids[cand]
-        pc = prob[cand]
+        rc = raw[cand]
         width = feats[cand, _WIDTH]
-        npts = sub.counts[cand]
-        xy, score, wid, cnt = c, p.single_leg_weight * pc, width, npts
+        npts = narrow.counts[cand]
+        cal = self.model.calibration
+        kind = cal.kind_of_single(width) if cal is not None else np.full(cand.size, KIND_SINGLE_NARROW)
+        xy, wid, cnt = c, width, npts
         if cand.size > 1:
             i, j, d2 = close_pairs(c, p.max_leg_separation, inclusive=True)
             if i.size:
+                log_p = -np.logaddexp(0.0, -rc)
                 xy = np.concatenate((c, 0.5 * (c[i] + c[j])))
-                score = np.concatenate((score, np.sqrt(pc[i] * pc[j])))
+                kind = np.concatenate((kind, np.full(i.size, KIND_PAIR)))
+                rc = np.concatenate((rc, pair_log_odds(log_p[i], log_p[j])))
                 wid = np.concatenate((width, np.sqrt(d2) + 0.5 * (width[i] + width[j])))
                 cnt = np.concatenate((npts, npts[i] + npts[j]))
-        keep = non_maximum_suppression(xy, score, p.nms_radius)
-        keep = keep[score[keep] >= p.min_score]
+        return xy, kind, rc, wid, cnt
+
+    def scores(self, kind: np.ndarray, raw: np.ndarray) -> np.ndarray:
+        """Person scores in [0, 1] of candidates: calibrated if the model has a calibration."""
+        cal = self.model.calibration
+        if cal is not None:
+            return cal.score(kind, raw)
+        prob = expit(raw)
+        return np.where(kind == KIND_PAIR, prob, self.params.single_leg_weight * prob)
+
+    def _hypotheses(self, narrow: Segmentation) -> Hypotheses:
+        """Hypotheses from the clusters of ``narrow`` (none wider than max_cluster_width)."""
+        xy, kind, raw, wid, cnt = self.candidates(narrow)
+        if kind.size == 0:
+            return Hypotheses.empty()
+        score = self.scores(kind, raw)
+        keep = non_maximum_suppression(xy, score, self.params.nms_radius)
+        keep = keep[score[keep] >= self.params.min_score]
         return Hypotheses(xy[keep], np.zeros(keep.size), score[keep], wid[keep], cnt[keep],
                           np.ones(keep.size, dtype=np.int64))
 

@@ -17,7 +17,11 @@ JSON layout (``format = "pedsem_ros.tree_ensemble"``, ``version = 1``)::
      "init_raw": float, "learning_rate": float, "max_depth": int,
      "roots": [node index of each tree's root],
      "feature": [...], "threshold": [...], "left": [...], "right": [...], "value": [...],
-     "metadata": {...}}
+     "metadata": {...}, "calibration": {...} (optional)}
+
+``calibration`` (leg models only) is the per-kind Platt scaling of the person score,
+:class:`pedsem_ros.perception.score_calibration.PersonScoreCalibration`; a model without it
+scores hypotheses the uncalibrated way (docs/perception_detection.md).
 
 All node arrays are concatenated over trees with global child indices; a leaf has
 ``feature = -1`` and ``left = right = -1``.
@@ -31,6 +35,8 @@ from typing import Any
 
 import numpy as np
 from scipy.special import expit
+
+from pedsem_ros.perception.score_calibration import CalibrationError, PersonScoreCalibration
 
 FORMAT_NAME = 'pedsem_ros.tree_ensemble'
 FORMAT_VERSION = 1
@@ -118,9 +124,13 @@ def model_to_dict(model: Any, feature_names: Sequence[str],
 def export_model(model: Any, feature_names: Sequence[str], path: str | Path,
                  metadata: dict[str, Any] | None = None) -> Path:
     """Write a fitted ``GradientBoostingClassifier`` to a JSON model file; returns the path."""
+    return write_model_dict(model_to_dict(model, feature_names, metadata), path)
+
+
+def write_model_dict(data: dict[str, Any], path: str | Path) -> Path:
+    """Write a model dictionary (:func:`model_to_dict`'s layout) as a JSON model file; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = model_to_dict(model, feature_names, metadata)
     path.write_text(json.dumps(data, separators=(',', ':')) + '\n', encoding='utf-8')
     return path
 
@@ -147,6 +157,12 @@ class TreeEnsembleClassifier:
         except (KeyError, TypeError, ValueError) as err:
             raise ModelFormatError(f'malformed model: {err}') from err
         self.metadata: dict[str, Any] = dict(data.get('metadata', {}))
+        self.calibration: PersonScoreCalibration | None = None
+        if data.get('calibration') is not None:
+            try:
+                self.calibration = PersonScoreCalibration.from_dict(data['calibration'])
+            except CalibrationError as err:
+                raise ModelFormatError(f'model calibration: {err}') from err
         n_nodes = feature.shape[0]
         shapes_ok = all(a.shape == (n_nodes,) for a in (self.threshold, left, right, self.value))
         if not shapes_ok or n_nodes == 0 or self.roots.ndim != 1 or self.roots.size == 0:
