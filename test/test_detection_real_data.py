@@ -51,3 +51,51 @@ def test_outdoor_scans_detection_accuracy(shared_data):
     # The naive width-and-pairing detector reaches AP 0.67-0.70 here; the learned one must do clearly better.
     assert curve.ap >= 0.85
     assert pr.precision >= 0.8 and pr.recall >= 0.8
+
+
+def _outdoor(shared_data):
+    directory = shared_data / 'laser' / 'person_following_outdoor_1'
+    if not (directory / 'person_following_outdoor_1_scans.npz').exists():
+        pytest.skip(f'{directory} not found')
+    return directory, load_person_following_benchmark(str(directory))
+
+
+def test_the_best_f1_threshold_is_near_0_5_on_held_out_time_blocks(shared_data):
+    from pedsem_ros.perception.calibrate_detector import time_block_split
+
+    _, seq = _outdoor(shared_data)
+    model = TreeEnsembleClassifier.load(MODELS / 'leg_detector.json')
+    assert model.calibration is not None, 'the shipped leg model is calibrated'
+    held_out = ~time_block_split(seq.stamp, model.calibration.info['block_seconds'])
+    frames = seq.labelled_frames[held_out[seq.labelled_frames]][::3]  # a third of the held-out scans, for speed
+    det = LaserPersonDetector(model, LaserDetectorParams())
+    f, xy, s = [], [], []
+    for k in frames:
+        h = det.detect(seq.ranges[k], seq.angle_min, seq.angle_increment, seq.range_min, seq.range_max)
+        f.append(np.full(len(h), k))
+        xy.append(h.xy)
+        s.append(h.score)
+    keep = np.isin(seq.gt_frame, frames)
+    args = (np.concatenate(f), np.concatenate(xy), np.concatenate(s), seq.gt_frame[keep], seq.gt_xy[keep])
+    best = pr_curve(*args, radius=0.5).best_f1()
+    at_half = precision_recall(*args, radius=0.5, threshold=0.5)
+    assert abs(best.threshold - 0.5) <= 0.1
+    assert at_half.f1 >= best.f1 - 0.01, 'the default threshold is (within 0.01 F1) the best operating point'
+    assert at_half.precision >= 0.9 and at_half.recall >= 0.8
+
+
+def test_the_shipped_calibration_is_what_the_script_fits_on_the_calibration_blocks(shared_data, tmp_path):
+    from pedsem_ros.perception.calibrate_detector import calibrate_model_file
+
+    directory, seq = _outdoor(shared_data)
+    shipped = TreeEnsembleClassifier.load(MODELS / 'leg_detector.json').calibration
+    path, cal = calibrate_model_file(MODELS / 'leg_detector.json', directory, tmp_path / 'leg.json',
+                                     block_seconds=shipped.info['block_seconds'])
+    np.testing.assert_allclose(cal.slope, shipped.slope, rtol=1e-9)
+    np.testing.assert_allclose(cal.intercept, shipped.intercept, rtol=1e-9)
+    assert cal.f1_log_odds == pytest.approx(shipped.f1_log_odds, rel=1e-9)
+    # Fitted on about half of the labelled scans; the others are the held-out ones.
+    n = len(seq.labelled_frames)
+    assert cal.info['labelled_scans'] + cal.info['held_out_labelled_scans'] == n
+    assert 0.4 * n < cal.info['labelled_scans'] < 0.6 * n
+    assert TreeEnsembleClassifier.load(path).calibration.slope == cal.slope

@@ -21,6 +21,9 @@ noise, m), which makes the model robust to noisier sensors than the training one
 balanced class weights and keeps a seeded random fraction (``--negative-fraction``) of the
 negatives, reweighted, to bound the training time.
 
+Calibration (``--calibration-data``): the leg model's person scores are then calibrated on real
+labelled people, time blocks of the data held out (:mod:`pedsem_ros.perception.calibrate_detector`).
+
 Features: the leg model uses :data:`LEG_MODEL_FEATURES`, i.e. every cluster feature except the
 number of points (it depends on the sensor's angular resolution) and the range jumps to the
 neighbouring returns (they describe the training rooms' background, not the legs, and hurt on
@@ -321,6 +324,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--jump-distance', type=float, default=0.13, help='leg segmentation jump distance, m')
     parser.add_argument('--max-cluster-width', type=float, default=0.6, help='widest leg candidate, m')
+    parser.add_argument('--calibration-data', type=Path, default=None,
+                        help='labelled person scans (person_following_outdoor_1) to calibrate the leg model\'s '
+                             'person scores on (pedsem_ros.perception.calibrate_detector); none: uncalibrated')
+    parser.add_argument('--calibration-block-seconds', type=float, default=60.0,
+                        help='time-block length of the calibration / held-out split, s')
     args = parser.parse_args(argv)
     if args.leg_scans is None and args.sim_world is None:
         parser.error('give --leg-scans and/or --sim-world')
@@ -356,6 +364,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     path = fit_and_export(x, y, CLUSTER_FEATURE_NAMES, LEG_MODEL_FEATURES, args.out_dir / LEG_MODEL_FILE, meta,
                           args.negative_fraction, args.seed, args.n_estimators, args.max_depth, args.learning_rate)
     print(f'wrote {path}', flush=True)
+    if args.calibration_data is not None:
+        from pedsem_ros.perception.calibrate_detector import calibrate_model_file
+        from pedsem_ros.perception.detector import LaserDetectorParams
+
+        params = LaserDetectorParams(segmentation=seg, max_cluster_width=args.max_cluster_width)
+        path, cal = calibrate_model_file(path, args.calibration_data, block_seconds=args.calibration_block_seconds,
+                                         detector_params=params)
+        info = cal.info or {}
+        print(f"calibrated on {info.get('labelled_scans')} labelled scans of {args.calibration_data.name} "
+              f"(best F1 {info.get('best_f1')}, {info.get('held_out_labelled_scans')} scans held out): {path}",
+              flush=True)
 
     if lidar_sweeps is not None:
         from pedsem_ros.perception.detector import LidarDetectorParams
