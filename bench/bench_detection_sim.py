@@ -11,7 +11,8 @@ node would be. Ground truth is interpolated per person to each scan's stamp.
 Regions (base_link): *camera view* = within the camera's horizontal field of view and at most
 ``--near`` m from the camera, where camera verification can act; *sensor view* = within the
 sensor's field of view and at most ``--far`` m. Detections and people outside a region are left
-out of its figures. Occluded people are not removed from the ground truth (the bag does not say who
+out of its figures. Without the camera, precision and recall are also printed per range band from
+the sensor (sensor region). Occluded people are not removed from the ground truth (the bag does not say who
 is visible), so recall is a lower bound.
 """
 from __future__ import annotations
@@ -31,7 +32,7 @@ from pedsem_ros import topics  # noqa: E402
 from pedsem_ros.bag import BagReader  # noqa: E402
 from pedsem_ros.conversions.encoding import decode_ground_truth  # noqa: E402
 from pedsem_ros.conversions.time import time_msg_to_sec  # noqa: E402
-from pedsem_ros.evaluation.detection_metrics import pr_curve, precision_recall  # noqa: E402
+from pedsem_ros.evaluation.detection_metrics import pr_curve, precision_recall, range_bands  # noqa: E402
 from pedsem_ros.nodes.detector import DetectorNode, camera_model, cloud_arrays, image_pixels, scan_arrays  # noqa: E402
 from pedsem_ros.perception.camera_verification import HogVerifier, VerificationParams  # noqa: E402
 from pedsem_ros.perception.detector import (  # noqa: E402
@@ -44,6 +45,8 @@ from pedsem_ros.perception.detector import (  # noqa: E402
 from pedsem_ros.perception.leg_classifier import TreeEnsembleClassifier  # noqa: E402
 
 DEFAULTS = {p.name: p.default for p in DetectorNode.PARAMETERS}
+#: Range bands (m from the sensor) of the per-range figures of each sensor.
+BANDS = {'scan': [0.0, 3.0, 5.0, 7.0, 10.0, 20.0], 'points': [0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 40.0]}
 
 
 def read_dataset(bag_dir: Path):
@@ -134,7 +137,19 @@ def evaluate(results, gt_t, gt, region, radius, threshold):
     pr = precision_recall(*args, radius=radius, threshold=threshold)
     curve = pr_curve(*args, radius=radius)
     verdicts = np.concatenate([d['camera'] for _, d in results]) if results else np.zeros(0)
-    return pr, curve, verdicts
+    return pr, curve, verdicts, args
+
+
+def band_line(args, origin, edges, radius, threshold) -> str:
+    """Precision / recall per range band from the sensor at ``origin`` (base_link, m)."""
+    f, xy, s, gf, gxy = args
+    bands = range_bands(f, xy - origin[:2], s, gf, gxy - origin[:2], edges=edges, radius=radius, threshold=threshold)
+    cells = []
+    for b in bands:
+        p = f'{b.precision:.2f}' if b.n_det else '-'
+        r = f'{b.recall:.2f}' if b.n_gt else '-'
+        cells.append(f'{b.low:g}-{b.high:g} m {p}/{r}')
+    return '  '.join(cells)
 
 
 def main() -> int:
@@ -161,6 +176,7 @@ def main() -> int:
     print(f'\nmatch radius {args.radius} m, P/R at confidence >= {args.threshold} (Hungarian); AP greedy by score')
     print(f"{'sensor':8s} {'camera':7s} {'region':12s} {'P':>6s} {'R':>6s} {'AP':>6s} {'TP':>6s} {'FP':>6s} "
           f"{'FN':>6s}  verdicts(+1/0/-1)  time")
+    band_text = []
     for sensor in args.sensors:
         pose, half = fovs[sensor]
         regions = {
@@ -171,11 +187,18 @@ def main() -> int:
         for use_camera in ([False, True] if info is not None else [False]):
             results, seconds = run(stream, info, sensor, use_camera, args.models)
             for name, region in regions.items():
-                pr, curve, v = evaluate(results, gt_t, gt, region, args.radius, args.threshold)
+                pr, curve, v, a = evaluate(results, gt_t, gt, region, args.radius, args.threshold)
                 counts = f'{(v == 1).sum()}/{(v == 0).sum()}/{(v == -1).sum()}'
+                best = curve.best_f1()
                 print(f"{sensor:8s} {'yes' if use_camera else 'no':7s} {name:12s} {pr.precision:6.3f} "
                       f"{pr.recall:6.3f} {curve.ap:6.3f} {pr.tp:6d} {pr.fp:6d} {pr.fn:6d}  {counts:17s}  "
-                      f"{seconds:.1f} s")
+                      f"{seconds:.1f} s   best F1 {best.f1:.3f} at {best.threshold:.3f} (F1 at the threshold "
+                      f"{pr.f1:.3f})")
+                if not use_camera and name.startswith('sensor'):
+                    band_text.append(f'{sensor:8s} P/R by range from the sensor: '
+                                     f'{band_line(a, pose, BANDS[sensor], args.radius, args.threshold)}')
+    print('\nwithout the camera, sensor region, at the threshold (P/R; - = nothing in the band):')
+    print('\n'.join(band_text))
     return 0
 
 
