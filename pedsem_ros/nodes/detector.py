@@ -234,6 +234,12 @@ class DetectorNode(PedsemNode):
                                    f'{self.resolve_topic_name(topics.CAMERA_INFO)}')
         else:
             self.get_logger().info('laser-only mode: use_camera is false')
+        laser = self.engine.laser
+        if laser is not None:
+            self.get_logger().info('leg model: calibrated person scores (0.5 = the best-F1 threshold of its '
+                                   'calibration data)' if laser.model.calibration is not None else
+                                   'leg model without a score calibration: uncalibrated person scores '
+                                   '(single_leg_weight applies)')
         sources = [name for name, on in (('LaserScan', p.use_laser_scan), ('PointCloud2', p.use_point_cloud)) if on]
         if not sources:
             self.get_logger().warning('use_laser_scan and use_point_cloud are both false: nothing to detect')
