@@ -140,3 +140,19 @@ def test_time_blocks_alternate_between_calibration_and_held_out():
     np.testing.assert_array_equal(time_block_split(stamps, 60.0), [True, True, False, False, True, False, True])
     with pytest.raises(ValueError):
         time_block_split(stamps, 0.0)
+
+
+def test_calibrate_cli_bad_input_is_one_line_and_leaves_the_model_alone(tmp_path, capsys):
+    from pedsem_ros.perception.calibrate_detector import main
+
+    model = tmp_path / 'leg.json'
+    model.write_text((MODELS / 'leg_detector.json').read_text())
+    before = model.read_bytes()
+    assert main(['--data', str(tmp_path / 'no_such_dir'), '--model', str(model)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('calibrate_detector: error:') and '\n' not in err
+    assert model.read_bytes() == before
+    (tmp_path / 'broken.json').write_text('{not json')
+    assert main(['--data', str(tmp_path), '--model', str(tmp_path / 'broken.json')]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('calibrate_detector: error:') and '\n' not in err

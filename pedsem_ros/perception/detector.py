@@ -64,7 +64,8 @@ class Hypotheses:
     """Person hypotheses in the sensor frame.
 
     xy: (H, 2) position, m; z: (H,) height of the scan plane(s) there, m; score: (H,) person
-    score in [0, 1] (a calibrated leg model: 0.5 is the best-F1 threshold); width: (H,) extent, m; n_points, n_layers: (H,) returns and layers used.
+    score in [0, 1] (a calibrated leg model: 0.5 is the best-F1 threshold); width: (H,) extent, m;
+    n_points, n_layers: (H,) returns and layers used.
     """
 
     xy: np.ndarray
