@@ -54,6 +54,10 @@ detector_node:
     lidar_max_beam_gap: 2
     # LIDAR: fewest returns in a per-layer cluster [1 .. 100]
     lidar_min_points: 2
+    # LIDAR: points nearer than this (planar range) are ignored, m [0.0 .. 1000.0]
+    lidar_min_range: 0.0
+    # LIDAR: points at or beyond this planar range are ignored, m; 0 = no limit [0.0 .. 1000.0]
+    lidar_max_range: 0.0
     # LIDAR: horizontal resolution, rad [0.0001 .. 0.1]
     lidar_angle_increment: 0.004363323129985824
     # LIDAR: clusters of different layers this close are one object, m [0.05 .. 2.0]

@@ -256,3 +256,26 @@ def test_range_interval_parameters_are_checked(leg_detector):
     det = LaserPersonDetector(leg_detector.model, LaserDetectorParams(min_range=40.0))
     with pytest.raises(ScanError, match='does not meet'):
         det.detect(np.full(N_BEAMS, 5.0), ANGLE_MIN, INC, 0.05, 30.0)
+
+
+def test_lidar_range_interval_keeps_only_the_bodies_inside_it():
+    path = MODELS / 'body_detector.json'
+    if not path.exists():
+        pytest.skip('no body model shipped')
+    model = TreeEnsembleClassifier.load(path)
+    rng = np.random.default_rng(2)
+    people = np.array([[6.0, 1.0], [12.0, -3.0], [20.0, 4.0]])  # 6.1, 12.4 and 20.4 m away
+    xyz, ring = lidar_body_cloud(rng, people)
+
+    def found(params):
+        hyp = LidarPersonDetector(model, params).detect(xyz, ring)
+        xy = hyp.xy[hyp.score >= 0.5]
+        d = np.hypot(xy[:, None, 0] - people[None, :, 0], xy[:, None, 1] - people[None, :, 1])
+        return (d.min(axis=0) < 0.3).tolist() if xy.size else [False] * len(people)
+
+    assert found(LidarDetectorParams()) == [True, True, True]
+    assert found(LidarDetectorParams(max_range=15.0)) == [True, True, False]
+    assert found(LidarDetectorParams(min_range=10.0)) == [False, True, True]
+    assert found(LidarDetectorParams(min_range=10.0, max_range=15.0)) == [False, True, False]
+    with pytest.raises(ValueError, match='min_range'):
+        LidarDetectorParams(min_range=15.0, max_range=10.0)

@@ -214,3 +214,7 @@ def test_parameters_are_validated_and_applied(ros, rng, worker):
     assert node.engine.laser.params.min_range == 0.5 and node.engine.laser.params.max_range == 8.0
     bad = node.set_parameters([Parameter('laser_min_range', value=9.0)])
     assert not bad[0].successful and 'laser_max_range' in bad[0].reason
+    assert node.set_parameters([Parameter('lidar_max_range', value=3.0)])[0].successful
+    bad = node.set_parameters([Parameter('lidar_min_range', value=5.0)])
+    assert not bad[0].successful and 'lidar_max_range' in bad[0].reason
+    assert node.params.lidar_max_range == 3.0 and node.params.lidar_min_range == 0.0

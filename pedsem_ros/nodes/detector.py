@@ -167,6 +167,10 @@ class DetectorNode(PedsemNode):
               min=0.0, max=0.2),
         Param('lidar_max_beam_gap', 2, 'LIDAR: returns more beams apart start a new cluster', min=1, max=50),
         Param('lidar_min_points', 2, 'LIDAR: fewest returns in a per-layer cluster', min=1, max=100),
+        Param('lidar_min_range', 0.0, 'LIDAR: points nearer than this (planar range) are ignored, m',
+              min=0.0, max=1000.0),
+        Param('lidar_max_range', 0.0, 'LIDAR: points at or beyond this planar range are ignored, m; 0 = no limit',
+              min=0.0, max=1000.0),
         Param('lidar_angle_increment', 0.004363323129985824, 'LIDAR: horizontal resolution, rad',
               min=0.0001, max=0.1),
         Param('lidar_layer_merge_distance', 0.4, 'LIDAR: clusters of different layers this close are one object, m',
@@ -280,11 +284,12 @@ class DetectorNode(PedsemNode):
         if not result.successful:
             return result
         new = {p.name: p.value for p in parameters}
-        low = new.get('laser_min_range', self.params.laser_min_range)
-        high = new.get('laser_max_range', self.params.laser_max_range)
-        if high > 0.0 and not low < high:
-            return SetParametersResult(successful=False, reason=f'laser_min_range ({low} m) must be below '
-                                                                f'laser_max_range ({high} m)')
+        for sensor in ('laser', 'lidar'):
+            low = new.get(f'{sensor}_min_range', getattr(self.params, f'{sensor}_min_range'))
+            high = new.get(f'{sensor}_max_range', getattr(self.params, f'{sensor}_max_range'))
+            if high > 0.0 and not low < high:
+                return SetParametersResult(successful=False, reason=f'{sensor}_min_range ({low} m) must be '
+                                                                    f'below {sensor}_max_range ({high} m)')
         return result
 
     def on_parameters_changed(self, names: list[str]) -> None:

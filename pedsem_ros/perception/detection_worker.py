@@ -103,6 +103,7 @@ def build_engine(config: Mapping[str, Any]) -> DetectionEngine:
         lidar = LidarPersonDetector(
             TreeEnsembleClassifier.load(p.body_model_path),
             LidarDetectorParams(segmentation=segmentation('lidar'), angle_increment=p.lidar_angle_increment,
+                                min_range=p.lidar_min_range, max_range=p.lidar_max_range,
                                 layer_merge_distance=p.lidar_layer_merge_distance,
                                 max_object_width=p.lidar_max_object_width, nms_radius=p.nms_radius))
     verifier = None

@@ -266,6 +266,8 @@ class LidarDetectorParams:
     """Parameters of :class:`LidarPersonDetector` (m, rad, probabilities in [0, 1]).
 
     angle_increment: horizontal resolution of the LIDAR, rad (beam index of unorganised points).
+    min_range, max_range: points whose planar range is below min_range or at/beyond max_range
+        are ignored, m; max_range 0 = no limit (a PointCloud2 states no range of its own).
     layer_merge_distance: per-layer clusters whose centroids are this close are one object.
     max_object_width: objects wider than this are never people (not classified).
     nms_radius, min_score: as for the laser detector.
@@ -274,6 +276,8 @@ class LidarDetectorParams:
     segmentation: SegmentationParams = field(default_factory=lambda: SegmentationParams(
         jump_distance=0.2, jump_distance_per_m=0.01, max_beam_gap=2, min_points=2))
     angle_increment: float = float(np.deg2rad(0.25))
+    min_range: float = 0.0
+    max_range: float = 0.0
     layer_merge_distance: float = 0.4
     max_object_width: float = 1.2
     nms_radius: float = 0.45
@@ -286,6 +290,12 @@ class LidarDetectorParams:
             raise ValueError('distances must be positive')
         if not 0.0 <= self.min_score <= 1.0:
             raise ValueError('min_score must be in [0, 1]')
+        if not (np.isfinite(self.min_range) and self.min_range >= 0.0):
+            raise ValueError(f'min_range must be >= 0, got {self.min_range}')
+        if not (np.isfinite(self.max_range) and self.max_range >= 0.0):
+            raise ValueError(f'max_range must be >= 0 (0 = no limit), got {self.max_range}')
+        if self.max_range > 0.0 and not self.min_range < self.max_range:
+            raise ValueError(f'min_range ({self.min_range} m) must be below max_range ({self.max_range} m)')
 
 
 class LidarPersonDetector:
@@ -299,6 +309,14 @@ class LidarPersonDetector:
     def objects(self, points_xyz: np.ndarray, ring: np.ndarray) -> tuple[np.ndarray, np.ndarray, Segmentation, np.ndarray]:
         """Merged objects: (group features (G, F), centroids (G, 3) m, per-layer segmentation, group of each cluster)."""
         p = self.params
+        if p.min_range > 0.0 or p.max_range > 0.0:
+            points_xyz = np.asarray(points_xyz, dtype=np.float64)
+            ring = np.asarray(ring)
+            if points_xyz.ndim == 2 and points_xyz.shape[1] == 3 and ring.shape == (points_xyz.shape[0],):
+                planar = np.hypot(points_xyz[:, 0], points_xyz[:, 1])
+                with np.errstate(invalid='ignore'):
+                    keep = (planar >= p.min_range) & ((planar < p.max_range) if p.max_range > 0.0 else True)
+                points_xyz, ring = points_xyz[keep], ring[keep]
         seg = segment_layered_points(points_xyz, ring, p.angle_increment, p.segmentation)
         feats = cluster_features(seg)
         group, n_groups = merge_layers(seg, p.layer_merge_distance)
