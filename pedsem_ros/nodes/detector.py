@@ -21,6 +21,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, LaserScan, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
@@ -149,6 +151,10 @@ class DetectorNode(PedsemNode):
               min=0.0, max=0.2),
         Param('laser_max_beam_gap', 2, 'laser: returns more beams apart start a new cluster', min=1, max=50),
         Param('laser_min_points', 3, 'laser: fewest returns in a cluster', min=1, max=100),
+        Param('laser_min_range', 0.0, 'laser: returns nearer than this (or the scan\'s range_min) are ignored, m',
+              min=0.0, max=1000.0),
+        Param('laser_max_range', 0.0, 'laser: returns at or beyond this are ignored, m; 0 = the scan\'s range_max',
+              min=0.0, max=1000.0),
         Param('max_cluster_width', 0.6, 'laser: widest cluster classified as a leg, m', min=0.05, max=3.0),
         Param('min_leg_probability', 0.01, 'laser: leg probability below which a cluster is not used',
               min=0.0, max=1.0),
@@ -161,6 +167,10 @@ class DetectorNode(PedsemNode):
               min=0.0, max=0.2),
         Param('lidar_max_beam_gap', 2, 'LIDAR: returns more beams apart start a new cluster', min=1, max=50),
         Param('lidar_min_points', 2, 'LIDAR: fewest returns in a per-layer cluster', min=1, max=100),
+        Param('lidar_min_range', 0.0, 'LIDAR: points nearer than this (planar range) are ignored, m',
+              min=0.0, max=1000.0),
+        Param('lidar_max_range', 0.0, 'LIDAR: points at or beyond this planar range are ignored, m; 0 = no limit',
+              min=0.0, max=1000.0),
         Param('lidar_angle_increment', 0.004363323129985824, 'LIDAR: horizontal resolution, rad',
               min=0.0001, max=0.1),
         Param('lidar_layer_merge_distance', 0.4, 'LIDAR: clusters of different layers this close are one object, m',
@@ -228,6 +238,12 @@ class DetectorNode(PedsemNode):
                                    f'{self.resolve_topic_name(topics.CAMERA_INFO)}')
         else:
             self.get_logger().info('laser-only mode: use_camera is false')
+        laser = self.engine.laser
+        if laser is not None:
+            self.get_logger().info('leg model: calibrated person scores (0.5 = the best-F1 threshold of its '
+                                   'calibration data)' if laser.model.calibration is not None else
+                                   'leg model without a score calibration: uncalibrated person scores '
+                                   '(single_leg_weight applies)')
         sources = [name for name, on in (('LaserScan', p.use_laser_scan), ('PointCloud2', p.use_point_cloud)) if on]
         if not sources:
             self.get_logger().warning('use_laser_scan and use_point_cloud are both false: nothing to detect')
@@ -262,6 +278,19 @@ class DetectorNode(PedsemNode):
         config['leg_model_path'] = str(model_path(self.params.leg_model_path, LEG_MODEL))
         config['body_model_path'] = str(model_path(self.params.body_model_path, BODY_MODEL))
         return config
+
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        result = super()._validate_parameters(parameters)
+        if not result.successful:
+            return result
+        new = {p.name: p.value for p in parameters}
+        for sensor in ('laser', 'lidar'):
+            low = new.get(f'{sensor}_min_range', getattr(self.params, f'{sensor}_min_range'))
+            high = new.get(f'{sensor}_max_range', getattr(self.params, f'{sensor}_max_range'))
+            if high > 0.0 and not low < high:
+                return SetParametersResult(successful=False, reason=f'{sensor}_min_range ({low} m) must be '
+                                                                    f'below {sensor}_max_range ({high} m)')
+        return result
 
     def on_parameters_changed(self, names: list[str]) -> None:
         # A new engine with the new values; it keeps the camera model, and what waits is published.
