@@ -11,12 +11,18 @@ their velocities against a per-cell histogram baseline.
 
 Real (``real``): ``obsmat.txt`` of ``eth_seq_eth``, ``eth_seq_hotel`` and ``ucy_zara01`` (ETH:
 Pellegrini et al., ICCV 2009; UCY: Lerner et al., 2007; via OpenTraj), metres, 2.5 Hz. Reported:
-the classification counts and cluster sizes on all tracks, and in 5 folds (every 5th track held
-out) the axial direction error and the log-likelihood per held-out velocity of the GP model
-(bidirectional mixture ``0.5 N(mu, S) + 0.5 N(-mu, S)``) against the histogram baseline.
+the classification counts and cluster sizes on all tracks, then the fair held-out protocol of
+:mod:`pedsem_ros.evaluation.heldout` (5 contiguous time blocks of the moving tracks, each the test
+block once; held-out velocities above 0.3 m/s; 1 % of a global histogram mixed into every
+density): the log-likelihood per held-out velocity of the GP with the fixed 1/2-1/2 sense mixture,
+the GP with travel-sense weights ``p_A N(mu, S) + (1 - p_A) N(-mu, S)``, CLiFF-map
+(:mod:`pedsem_ros.evaluation.cliff_map`, 1 m grid, 1 m radius), the per-cell histogram and the
+per-cell axial mean (both tuned on a validation split of the training blocks), over all points
+and in sparse (< 25 training points in the point's 1 m cell), dense (>= 100) and one-way cells;
+direction errors; fit and predict times.
 
     .venv/bin/python bench/bench_activity_quality.py sim [--hours 2] [--seed 1]
-    .venv/bin/python bench/bench_activity_quality.py real ../shared/data/tracks
+    .venv/bin/python bench/bench_activity_quality.py real ../shared/data/tracks [--folds 5]
 """
 from __future__ import annotations
 
@@ -32,6 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pedsem_ros.activity.activity_model import ActivityModel  # noqa: E402
 from pedsem_ros.activity.track_classification import TrackClass, TrackClassifier  # noqa: E402
+from pedsem_ros.activity.travel_sense import weighted_bidirectional_logpdf  # noqa: E402
 from pedsem_ros.evaluation.activity_metrics import (  # noqa: E402
     CLASS_NAMES,
     CellHistogramBaseline,
@@ -45,8 +52,20 @@ from pedsem_ros.evaluation.activity_metrics import (  # noqa: E402
     load_obsmat_tracks,
     local_clustering_error,
     oriented_velocities,
-    split_tracks,
     way_direction_cells,
+)
+from pedsem_ros.evaluation.cliff_map import CliffMap  # noqa: E402
+from pedsem_ros.evaluation.heldout import (  # noqa: E402
+    GLOBAL_WEIGHT,
+    MIN_SPEED,
+    AxialMeanBaseline,
+    GlobalVelocityHistogram,
+    cell_strata,
+    damped_logpdf,
+    moving_points,
+    signed_direction_error,
+    time_block_folds,
+    tune_on_validation,
 )
 
 SCENES = ('eth_seq_eth', 'eth_seq_hotel', 'ucy_zara01')
@@ -162,8 +181,87 @@ def run_sim(args: argparse.Namespace) -> dict:
     return {'confusion': cm.tolist(), 'cluster_error': [flip_global, flip_strata, local]}
 
 
+METHODS = ('GP 1/2-1/2', 'GP travel sense', 'CLiFF-map', 'histogram (tuned)', 'axial mean (tuned)')
+#: Settings searched on the validation split of the training blocks (never the test block).
+HISTOGRAM_GRID = {'cell_size': (0.5, 1.0, 2.0, 4.0), 'pseudo_count': (0.01, 0.05, 0.2, 1.0)}
+AXIAL_GRID = {'cell_size': (0.5, 1.0, 2.0, 4.0), 'prior_count': (0.5, 1.0, 4.0)}
+#: Every held-out track was classified moving on the full set; a fold model takes them all.
+PERMISSIVE = dict(min_points=1, min_duration=0.0, moving_min_displacement=0.0, moving_min_median_speed=0.0,
+                  moving_min_straightness=0.0, max_heading_change_rate=1e9, max_speed_iqr=1e9,
+                  max_implausible_fraction=1.0)
+
+
+def _timed(function, *args):
+    start = time.perf_counter()
+    out = function(*args)
+    return out, time.perf_counter() - start
+
+
+def real_fold(train: list, test: list) -> dict:
+    """Damped log-likelihoods, direction errors, strata and times of every method on one fold."""
+    xy, v = moving_points(test)
+    train_xy, train_v = moving_points(train)
+    glob = GlobalVelocityHistogram().fit(train_v).logpdf(v)
+    out: dict = {'ll': {}, 'err': {}, 'fit_s': {}, 'predict_s': {}}
+
+    gp, out['fit_s']['GP'] = _timed(ActivityModel(classifier=TrackClassifier(**PERMISSIVE)).fit, train)
+    pred, out['predict_s']['GP'] = _timed(gp.predict_points, xy)
+    mean = np.column_stack([pred['vx_mean'], pred['vy_mean']])
+    var = np.column_stack([pred['vx_var'] + gp.gps_['vx'].hyperparameters_.noise_std ** 2,
+                           pred['vy_var'] + gp.gps_['vy'].hyperparameters_.noise_std ** 2])
+    out['ll']['GP 1/2-1/2'] = bidirectional_logpdf(v, mean, var)
+    out['ll']['GP travel sense'] = weighted_bidirectional_logpdf(v, mean, var, pred['p_a_mean'])
+
+    cliff, out['fit_s']['CLiFF-map'] = _timed(CliffMap().fit, train_xy, train_v)
+    out['ll']['CLiFF-map'], out['predict_s']['CLiFF-map'] = _timed(cliff.logpdf, xy, v)
+
+    start = time.perf_counter()
+    out['hist_settings'], hist = tune_on_validation(CellHistogramBaseline, HISTOGRAM_GRID, train)
+    out['axial_settings'], axial = tune_on_validation(AxialMeanBaseline, AXIAL_GRID, train)
+    out['fit_s']['baselines (tuning incl.)'] = time.perf_counter() - start
+    out['ll']['histogram (tuned)'] = hist.logpdf(xy, v)
+    out['ll']['axial mean (tuned)'] = axial.logpdf(xy, v)
+    out['ll'] = {name: damped_logpdf(ll, glob) for name, ll in out['ll'].items()}
+
+    heading = np.arctan2(v[:, 1], v[:, 0])
+    out['err']['GP (axial)'] = direction_errors_deg(pred['direction_mean'], heading, axial=True)
+    out['err']['CLiFF-map main mode (axial)'] = direction_errors_deg(cliff.main_direction(xy), heading, axial=True)
+    out['err']['axial mean (axial)'] = direction_errors_deg(axial.direction(xy), heading, axial=True)
+    out['err']['GP dominant, one-way (signed)'] = signed_direction_error(pred['dominant_direction'], heading)
+    out['err']['CLiFF-map main mode (signed)'] = signed_direction_error(cliff.main_direction(xy), heading)
+    out['strata'] = cell_strata(train_xy, train_v, xy)
+    out['strata']['one_way_gp'] = np.isfinite(pred['dominant_direction'])
+    return out
+
+
+def _summarise(folds: list[dict], label: str) -> None:
+    cat = {name: np.concatenate([f['ll'][name] for f in folds]) for name in METHODS}
+    strata = {s: np.concatenate([f['strata'][s] for f in folds]) for s in folds[0]['strata']}
+    print(f'  {label}: {cat[METHODS[0]].size} held-out velocities > {MIN_SPEED} m/s; log-likelihood per '
+          f'velocity (nats, mean; {GLOBAL_WEIGHT:.0%} global histogram mixed into each)')
+    cols = [('all', np.ones(cat[METHODS[0]].size, bool)), ('sparse <25', strata['sparse']),
+            ('dense >=100', strata['dense']), ('one-way', strata['one_way'])]
+    print('    ' + f'{"method":22s}' + ''.join(f'{c:>13s}' for c, _ in cols) + f'{"one-way med":>13s}')
+    for name in METHODS:
+        row = ''.join(f'{cat[name][m].mean():13.3f}' if m.any() else f'{"n/a":>13s}' for _, m in cols)
+        med = np.median(cat[name][strata['one_way']]) if strata['one_way'].any() else np.nan
+        print(f'    {name:22s}{row}{med:13.3f}')
+    print('    points per column: ' + ', '.join(f'{c} {int(m.sum())}' for c, m in cols))
+    gain = cat['GP travel sense'] - cat['CLiFF-map']
+    print(f'    GP travel sense - CLiFF-map: mean {gain.mean():+.3f}, dense {gain[strata["dense"]].mean():+.3f}, '
+          f'one-way median {np.median(gain[strata["one_way"]]) if strata["one_way"].any() else np.nan:+.3f}; '
+          f'GP travel sense - GP 1/2-1/2: {np.mean(cat["GP travel sense"] - cat["GP 1/2-1/2"]):+.3f}')
+    for name in folds[0]['err']:
+        values = np.concatenate([f['err'][name] for f in folds])
+        print(f'    direction error, {name:31s} (deg): {_pct(values[np.isfinite(values)])}')
+    for key in ('fit_s', 'predict_s'):
+        print(f'    {key[:-2]} time per fold (s): ' + ', '.join(
+            f'{name} {np.mean([f[key][name] for f in folds]):.2f}' for name in folds[0][key]))
+
+
 def run_real(args: argparse.Namespace) -> None:
-    for scene in SCENES:
+    """Time-block 5-fold held-out comparison on each real scene (module docstring)."""
+    for scene in args.scenes:
         path = Path(args.tracks_dir) / scene / 'obsmat.txt'
         if not path.exists():
             print(f'{scene}: {path} not found, skipped')
@@ -173,41 +271,11 @@ def run_real(args: argparse.Namespace) -> None:
         s = model.summary()
         print(f'\n{scene}: {s["tracks_total"]} tracks -> moving {s["moving"]}, static {s["static"]}, '
               f'noisy {s["noisy"]}; clusters A {s["cluster_a"]} / B {s["cluster_b"]}; {s["tuples"]} tuples; '
-              f'learned in {s["learn_seconds"]:.1f} s')
-        print('  hyperparameters', json.dumps({k: {n: round(x, 3) for n, x in v.items()}
-                                               for k, v in s['hyperparameters'].items()}))
-        moving = model.moving_tracks_
-        err_gp, err_base, ll_gp, ll_base, frac = [], [], [], [], []
-        for fold in range(5):
-            train, held = split_tracks(moving, 5, fold)
-            # Every held-out track was classified moving on the full set; learn on the others.
-            fold_model = ActivityModel(classifier=TrackClassifier(min_points=1, min_duration=0.0,
-                                                                  moving_min_displacement=0.0,
-                                                                  moving_min_median_speed=0.0,
-                                                                  moving_min_straightness=0.0,
-                                                                  max_heading_change_rate=1e9,
-                                                                  max_speed_iqr=1e9,
-                                                                  max_implausible_fraction=1.0)).fit(train)
-            xy = np.concatenate([t.xy for t in held])
-            v = np.concatenate([t.v for t in held])
-            pred = fold_model.predict_points(xy)
-            seen = (pred['observed'] > 0) & (np.hypot(v[:, 0], v[:, 1]) > 0.3)
-            frac.append(seen.mean())
-            heading = np.arctan2(v[:, 1], v[:, 0])
-            baseline = CellHistogramBaseline().fit(np.concatenate([t.xy for t in train]),
-                                                    np.concatenate([t.v for t in train]))
-            err_gp.append(direction_errors_deg(pred['direction_mean'][seen], heading[seen], axial=True))
-            err_base.append(direction_errors_deg(baseline.modal_direction(xy[seen]), heading[seen], axial=True))
-            var = np.column_stack([pred['vx_var'] + fold_model.gps_['vx'].hyperparameters_.noise_std ** 2,
-                                   pred['vy_var'] + fold_model.gps_['vy'].hyperparameters_.noise_std ** 2])
-            ll_gp.append(bidirectional_logpdf(v, np.column_stack([pred['vx_mean'], pred['vy_mean']]), var)[seen])
-            ll_base.append(baseline.logpdf(xy, v)[seen])
-        err_gp, err_base = np.concatenate(err_gp), np.concatenate(err_base)
-        print(f'  5-fold held-out ({np.mean(frac):.1%} of held-out tuples in observed cells, moving > 0.3 m/s):')
-        print(f'    axial direction error, GP (deg):        {_pct(err_gp)}')
-        print(f'    axial direction error, histogram (deg): {_pct(err_base)}')
-        print(f'    log-likelihood per velocity (nats): GP {np.concatenate(ll_gp).mean():.3f}, '
-              f'histogram {np.concatenate(ll_base).mean():.3f}')
+              f'learned in {s["learn_seconds"]:.1f} s; travel-sense bandwidth {s["travel_sense_bandwidth"]:.2f} m')
+        folds = [real_fold(train, test) for train, test in time_block_folds(model.moving_tracks_, args.folds)]
+        print('  tuned on validation: histogram ' + '; '.join(str(f['hist_settings']) for f in folds))
+        print('                       axial mean ' + '; '.join(str(f['axial_settings']) for f in folds))
+        _summarise(folds, f'{len(folds)} time-block folds')
 
 
 def main() -> None:
@@ -220,6 +288,8 @@ def main() -> None:
     sim.add_argument('--seed', type=int, default=1)
     real = sub.add_parser('real')
     real.add_argument('tracks_dir', type=Path)
+    real.add_argument('--folds', type=int, default=5)
+    real.add_argument('--scenes', nargs='*', default=list(SCENES))
     args = parser.parse_args()
     if args.what == 'sim':
         run_sim(args)

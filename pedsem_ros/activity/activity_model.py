@@ -13,7 +13,11 @@ Pipeline (tracks in ``map``):
    the projected normal ``N((mu_vx, mu_vy), diag(var_vx, var_vy))`` (:mod:`.circular`), the count
    of distinct moving tracks through the cell (:mod:`.track_counts`) and ``observed`` (every
    GP's posterior variance below ``observed_var_ratio`` x its prior variance; the speed GP alone
-   would not do, as a near-constant speed field learns a length scale of tens of metres).
+   would not do, as a near-constant speed field learns a length scale of tens of metres);
+6. per cell, the travel sense: the Beta posterior mean and variance of ``p_A``, the local share
+   of cluster-A flow (:mod:`.travel_sense`), so that the velocity density there is
+   ``p_A N(mu, S) + (1 - p_A) N(-mu, S)``; :meth:`ActivityModel.predict_points` also gives the
+   signed ``dominant_direction`` where the flow is one-way (:func:`.travel_sense.dominant_direction`).
 
 The layers are exactly those of the "Activity layers" table of docs/interfaces.md
 (:data:`ACTIVITY_LAYERS`), predicted in row bands so memory stays bounded on a 1.07 M-cell grid.
@@ -36,6 +40,7 @@ from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
 from .gp import SparseGPRegressor
 from .track_classification import TrackClass, TrackClassifier
 from .track_counts import track_counts
+from .travel_sense import TravelSense, dominant_direction
 from .workers import BACKENDS, blas_limit, discard_process_pool, fit_gp, predict_gp, shutdown_count, submit
 
 __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopped', 'ActivityModel',
@@ -44,7 +49,7 @@ __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopp
 
 #: Layer names of ``activity/layers`` (docs/interfaces.md, "Activity layers"), in order.
 ACTIVITY_LAYERS = ('speed_mean', 'speed_var', 'vx_mean', 'vx_var', 'vy_mean', 'vy_var',
-                   'direction_mean', 'direction_var', 'track_count', 'observed')
+                   'direction_mean', 'direction_var', 'track_count', 'observed', 'p_a_mean', 'p_a_var')
 #: The three regressions, in the order of the layers.
 GP_TARGETS = ('speed', 'vx', 'vy')
 
@@ -103,8 +108,9 @@ class ActivityModel:
         random_state: seed of the GPs' subsampling and restarts.
 
     Attributes set by :meth:`fit`: ``track_classes_`` (per input track), ``track_features_``,
-    ``moving_tracks_``, ``clusters_`` (per moving track), ``clustering_``, ``gps_`` (dict by
-    target), ``n_tuples_``, ``fit_seconds_``.
+    ``moving_tracks_``, ``clusters_`` (per moving track), ``clustering_``, ``travel_sense_``
+    (:class:`~pedsem_ros.activity.travel_sense.TravelSense`), ``gps_`` (dict by target),
+    ``n_tuples_``, ``fit_seconds_``.
     """
 
     def __init__(self, classifier: TrackClassifier | None = None, distance_const: float = 1.0,
@@ -188,6 +194,7 @@ class ActivityModel:
             self.moving_tracks_ = moving
             self.clustering_ = BidirectionalClustering(self.distance_const).fit(moving)
             self.clusters_ = self.clustering_.labels_
+            self.travel_sense_ = TravelSense().fit(moving, self.clusters_)
             X, targets = training_tuples(moving, self.clusters_)
             self.n_tuples_ = len(X)
         return [(X, targets[target], self._gp_kwargs(target)) for target in GP_TARGETS]
@@ -213,6 +220,7 @@ class ActivityModel:
             grid['direction_var'] = spread
             grid['track_count'] = track_counts(self.moving_tracks_, geometry)
             grid['observed'] = self._observed(grid)
+            grid['p_a_mean'], grid['p_a_var'] = self.travel_sense_.predict_grid(geometry)
         self.predict_seconds_ = time.perf_counter() - start
         return GridMap(geometry, {name: grid[name] for name in ACTIVITY_LAYERS})
 
@@ -226,7 +234,9 @@ class ActivityModel:
 
     def predict_points(self, xy: np.ndarray) -> dict[str, np.ndarray]:
         """GP means and latent variances (``<target>_mean``, ``<target>_var``), the direction
-        (``direction_mean``, ``direction_var``) and ``observed`` at positions ``xy`` (n, 2) in ``map``."""
+        (``direction_mean``, ``direction_var``), ``observed``, the travel sense (``p_a_mean``,
+        ``p_a_var``) and the signed ``dominant_direction`` (NaN where the flow is not one-way) at
+        positions ``xy`` (n, 2) in ``map``."""
         out: dict[str, np.ndarray] = {}
         with blas_limit(self.blas_threads):
             for target in GP_TARGETS:
@@ -236,6 +246,8 @@ class ActivityModel:
         out['direction_mean'], out['direction_var'] = projected_normal_direction(
             out['vx_mean'], out['vy_mean'], out['vx_var'], out['vy_var'])
         out['observed'] = self._observed(out)
+        out['p_a_mean'], out['p_a_var'] = self.travel_sense_.predict(xy)
+        out['dominant_direction'] = dominant_direction(out['direction_mean'], out['p_a_mean'])
         return out
 
     def summary(self) -> dict[str, Any]:
@@ -250,5 +262,6 @@ class ActivityModel:
             'cluster_b': int(np.sum(self.clusters_ == CLUSTER_B)),
             'tuples': int(self.n_tuples_),
             'hyperparameters': {t: self.gps_[t].hyperparameters_.as_dict() for t in GP_TARGETS},
+            'travel_sense_bandwidth': float(self.travel_sense_.bandwidth_),
             'learn_seconds': float(self.fit_seconds_ + getattr(self, 'predict_seconds_', 0.0)),
         }
