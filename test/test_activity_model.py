@@ -14,8 +14,9 @@ threadpoolctl = pytest.importorskip('threadpoolctl')
 DT = 0.4
 
 
-def corridor_tracks(seed=0, n_each=12):
-    """Pedestrians both ways along an east-west corridor (y = 10) and a north-south one (x = 30)."""
+def corridor_tracks(seed=0, n_each=12, east_west_one_way=False):
+    """Pedestrians both ways along an east-west corridor (y = 10; eastbound only if
+    ``east_west_one_way``) and a north-south one (x = 30)."""
     rng = np.random.default_rng(seed)
     tracks = []
     for _k in range(n_each):
@@ -25,7 +26,8 @@ def corridor_tracks(seed=0, n_each=12):
             x = (2.0 if sign > 0 else 38.0) + sign * 1.3 * t + rng.uniform(-1, 1)
             xy = np.column_stack([x, 10.0 + rng.normal(0, 0.3) + 0 * t]) + rng.normal(0, 0.05, (n, 2))
             v = np.tile([sign * 1.3, 0.0], (n, 1)) + rng.normal(0, 0.1, (n, 2))
-            tracks.append(Track(len(tracks), 1000.0 * len(tracks) + t, xy, v))
+            if sign > 0 or not east_west_one_way:
+                tracks.append(Track(len(tracks), 1000.0 * len(tracks) + t, xy, v))
             y = (12.0 if sign > 0 else 38.0) + sign * 1.1 * t + rng.uniform(-1, 1)
             xy = np.column_stack([30.0 + rng.normal(0, 0.3) + 0 * t, y]) + rng.normal(0, 0.05, (n, 2))
             v = np.tile([0.0, sign * 1.1], (n, 1)) + rng.normal(0, 0.1, (n, 2))
@@ -123,6 +125,24 @@ def test_predict_points_agrees_with_the_grid(fitted):
         points = model.predict_points(geometry.cell_centres_flat())
     for name in ('speed_mean', 'vx_mean', 'vy_var', 'direction_var'):
         np.testing.assert_allclose(points[name].reshape(geometry.shape), grid[name], atol=2e-5)
+
+
+def test_travel_sense_layers_and_the_signed_direction_of_one_way_flow():
+    tracks = corridor_tracks(seed=3, east_west_one_way=True)
+    with threadpoolctl.threadpool_limits(1, 'blas'):
+        model = ActivityModel(gp_params={'max_hyper_points': 800}).fit(tracks)
+        geometry = GridGeometry(0.5, 100, 100, -5.0, -5.0)
+        grid = model.predict_layers(geometry)
+        xs = np.arange(5.0, 16.0, 1.0)        # the eastbound tracks cover x = 2..17.6 m
+        on = model.predict_points(np.column_stack([xs, np.full(xs.size, 10.0)]))
+        far = model.predict_points(np.array([[0.0, 40.0]]))
+    assert model.summary()['travel_sense_bandwidth'] > 0
+    assert np.all(np.abs(on['p_a_mean'] - 0.5) > 0.3)            # one-way: one sense dominates
+    assert np.all(np.degrees(abs_angle_difference(on['dominant_direction'], 0.0)) < 10.0)   # east
+    assert far['p_a_mean'][0] == pytest.approx(0.5) and np.isnan(far['dominant_direction'][0])
+    assert far['p_a_var'][0] > 5 * on['p_a_var'].max()
+    np.testing.assert_allclose(grid.sample('p_a_mean', xs, np.full(xs.size, 10.0)), on['p_a_mean'], atol=0.02)
+    assert np.all((grid['p_a_mean'] >= 0) & (grid['p_a_mean'] <= 1) & (grid['p_a_var'] > 0))
 
 
 def test_no_moving_track_is_an_error():

@@ -40,7 +40,7 @@ from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
 from .gp import SparseGPRegressor
 from .track_classification import TrackClass, TrackClassifier
 from .track_counts import track_counts
-from .travel_sense import TravelSense, dominant_direction
+from .travel_sense import SENSE_LABELS, TravelSense, cluster_senses, dominant_direction, field_senses
 from .workers import BACKENDS, blas_limit, discard_process_pool, fit_gp, predict_gp, shutdown_count, submit
 
 __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopped', 'ActivityModel',
@@ -106,6 +106,9 @@ class ActivityModel:
         blas_threads: BLAS threads while learning (None leaves the library default). One thread
             per job avoids OpenBLAS oversubscription on small matrices.
         random_state: seed of the GPs' subsampling and restarts.
+        sense_labels: what says whether a training tuple goes the cluster-A way, for the travel
+            sense (:mod:`.travel_sense`): ``'field'`` (its velocity against the learned field) or
+            ``'clusters'`` (its track's cluster).
 
     Attributes set by :meth:`fit`: ``track_classes_`` (per input track), ``track_features_``,
     ``moving_tracks_``, ``clusters_`` (per moving track), ``clustering_``, ``travel_sense_``
@@ -116,8 +119,9 @@ class ActivityModel:
     def __init__(self, classifier: TrackClassifier | None = None, distance_const: float = 1.0,
                  gp_params: Mapping[str, Any] | None = None, observed_var_ratio: float = 0.5,
                  n_jobs: int = 2, backend: str = 'threads', blas_threads: int | None = 1,
-                 random_state: int = 0) -> None:
+                 random_state: int = 0, sense_labels: str = 'field') -> None:
         self.classifier = classifier
+        self.sense_labels = sense_labels
         self.distance_const = distance_const
         self.gp_params = gp_params
         self.observed_var_ratio = observed_var_ratio
@@ -163,6 +167,7 @@ class ActivityModel:
         start = time.perf_counter()
         fitted = self._map_gps(fit_gp, self._gp_training(tracks))
         self.gps_: dict[str, SparseGPRegressor] = dict(zip(GP_TARGETS, fitted))
+        self._fit_travel_sense()
         self.fit_seconds_ = time.perf_counter() - start
         return self
 
@@ -174,14 +179,28 @@ class ActivityModel:
         start = time.perf_counter()
         pairs = self._map_gps(fit_gp, self._gp_training(tracks), then=(predict_gp, (geometry,)))
         self.gps_ = dict(zip(GP_TARGETS, [gp for gp, _ in pairs]))
+        self._fit_travel_sense()
         self.fit_seconds_ = time.perf_counter() - start
         return self._layers(geometry, [prediction for _, prediction in pairs], time.perf_counter())
+
+    def _fit_travel_sense(self) -> None:
+        """The travel-sense model from the moving tracks, with senses by :attr:`sense_labels`."""
+        with blas_limit(self.blas_threads):
+            if self.sense_labels == 'clusters':
+                along = cluster_senses(self.moving_tracks_, self.clusters_)
+            else:
+                xy = np.concatenate([t.xy for t in self.moving_tracks_])
+                field = np.column_stack([self.gps_[t].predict(xy, return_var=False)[0] for t in ('vx', 'vy')])
+                along = field_senses(np.concatenate([t.v for t in self.moving_tracks_]), field)
+            self.travel_sense_ = TravelSense().fit(self.moving_tracks_, along)
 
     def _gp_training(self, tracks: Sequence[Track]) -> list[tuple]:
         """Classify and cluster ``tracks`` (setting the fitted attributes but ``gps_``); each
         GP's ``(X, y, params)``."""
         if not (0.0 < self.observed_var_ratio <= 1.0):
             raise ActivityModelError('observed_var_ratio must be in (0, 1]')
+        if self.sense_labels not in SENSE_LABELS:
+            raise ActivityModelError(f'sense_labels must be one of {SENSE_LABELS}, not {self.sense_labels!r}')
         if self.backend not in BACKENDS:
             raise ActivityModelError(f'backend must be one of {BACKENDS}, not {self.backend!r}')
         classifier = self.classifier if self.classifier is not None else TrackClassifier()
@@ -194,7 +213,6 @@ class ActivityModel:
             self.moving_tracks_ = moving
             self.clustering_ = BidirectionalClustering(self.distance_const).fit(moving)
             self.clusters_ = self.clustering_.labels_
-            self.travel_sense_ = TravelSense().fit(moving, self.clusters_)
             X, targets = training_tuples(moving, self.clusters_)
             self.n_tuples_ = len(X)
         return [(X, targets[target], self._gp_kwargs(target)) for target in GP_TARGETS]

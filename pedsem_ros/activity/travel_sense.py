@@ -2,25 +2,34 @@
 
 The GP fields of :mod:`.gp` describe the velocity of cluster A, with cluster B turned by 180 deg,
 so a cell's velocity density is ``p_A N(mu, S) + (1 - p_A) N(-mu, S)``: ``p_A`` says which way
-people go there. It is estimated by a smoothed count ratio with a Beta posterior:
+people go there. Each training tuple has a *sense*: along the cluster-A direction or against it.
+By default (:class:`~.activity_model.ActivityModel` ``sense_labels='field'``) that is the sign of
+``v . mu(x)``, the tuple's velocity against the learned field at its position: it is what the
+density needs, and it stays right where Algorithm 1 puts tracks of the same way into both clusters
+(it then equals the cluster label wherever the clustering is locally consistent). With
+``'clusters'`` it is the track's cluster label. The share is estimated by a smoothed count ratio
+with a Beta posterior:
 
 * every tuple ``i`` of a moving track carries the length of path it stands for, ``ds_i`` (half
   the distance to each neighbour on its track, m), so that a straight track crossing a Gaussian
   window of width ``h`` adds about 1 to that window's count whatever its speed or sampling rate:
   ``n_A(x) = sum_{i in A} ds_i exp(-|x - x_i|^2 / 2h^2) / (sqrt(2 pi) h)``, the *effective
   number of cluster-A tracks* near ``x``, and likewise ``n_B``;
-* with a uniform prior on ``p_A`` (Beta(1, 1): nothing known about the sense of an unwalked cell),
-  the posterior is ``Beta(1 + d n_A, 1 + d n_B)`` (``d`` the discount below): mean
-  ``m = (1 + d n_A) / (2 + d n_A + d n_B)`` and variance ``m (1 - m) / (3 + d n_A + d n_B)``. Far
-  from data it is ``1/2`` with variance ``1/12``;
-* flows change over time and walking groups share a sense, so ``n`` tracks are worth less than
-  ``n`` independent votes: the counts are multiplied by a *discount* ``d`` in [0, 1] (``d = 0``:
-  the data say nothing about the sense, ``p_A = 1/2`` everywhere);
-* the bandwidth ``h`` and the discount ``d`` maximise the cross-validated likelihood of the
-  tuples' cluster labels with the tracks cut into five contiguous blocks by start time (each
-  block predicted from the other four, so a walking group never votes for itself), ``h`` over a
-  geometric series from the tracks' median step length (the data's spatial resolution) to a
-  quarter of the data's extent, ``d`` over ``1, 1/2, ..., 1/16, 0``: no length or weight is
+* flows change over time and walking groups share a sense, so at one place ``n`` tracks in one
+  burst are worth far fewer than ``n`` independent votes. The tracks are cut into five contiguous
+  time blocks by start time; each block ``b`` casts one vote for its local share
+  ``m_b = n_A,b / n_b`` with weight ``w_b = n_b / (1 + n_b / k)`` (about ``n_b`` for a few
+  tracks, at most ``k``): a place that kept one sense in every block is one-way with confidence,
+  one whose sense flipped between blocks stays near 1/2;
+* with a symmetric prior Beta(c, c) the posterior is ``Beta(c + V_A, c + V - V_A)``,
+  ``V_A = sum_b w_b m_b``, ``V = sum_b w_b``: mean ``m = (c + V_A) / (2c + V)`` and variance
+  ``m (1 - m) / (2c + V + 1)``. Far from data it is ``1/2`` with variance ``1 / (4 (2c + 1))``;
+* the bandwidth ``h``, the saturation ``k`` and the prior ``c`` maximise the cross-validated
+  likelihood of the tuples' senses, each block predicted from the votes of the others (so a
+  walking group never votes for itself): ``h`` over a geometric series from the tracks' median
+  step length (the data's spatial resolution) to a quarter of the data's extent, ``k`` over
+  ``1, 4, 16, 64, inf`` tracks, ``c`` over ``1/4 .. 64`` (where the senses do not carry over
+  between blocks, the largest ``c`` wins and ``p_A`` stays near 1/2): no length or weight is
   fixed in advance.
 
 Counts are kernel sums evaluated on a lattice of spacing ``h / 4`` (tuples deposited bilinearly
@@ -41,9 +50,12 @@ from ..core.grid import GridGeometry
 from ..core.tracks import Track
 from .clustering import CLUSTER_A
 
-__all__ = ['TravelSenseError', 'TravelSense', 'path_lengths', 'weighted_bidirectional_logpdf',
-           'dominant_direction', 'ONE_WAY_SHARE']
+__all__ = ['TravelSenseError', 'TravelSense', 'path_lengths', 'cluster_senses', 'field_senses',
+           'weighted_bidirectional_logpdf',
+           'dominant_direction', 'ONE_WAY_SHARE', 'SENSE_LABELS']
 
+#: Sources of the per-tuple sense (see the module docstring).
+SENSE_LABELS = ('field', 'clusters')
 #: A cell's flow is "one-way" when the posterior mean share of one sense is at least this: four
 #: of every five people go the same way (a definition of the word, not a fitted value).
 ONE_WAY_SHARE = 0.8
@@ -52,11 +64,13 @@ _CUTOFF = 4.0
 #: Lattice spacing of the kernel sums, in bandwidths.
 _LATTICE_STEP = 0.25
 #: The largest lattice (cells); a finer one is coarsened to this size.
-_MAX_LATTICE = 4_000_000
+_MAX_LATTICE = 2_000_000
 #: Candidate bandwidths in the cross-validated search.
 _N_CANDIDATES = 8
-#: Candidate discounts of the effective counts (1: every track counts fully; 0: no sense is learned, p_A = 1/2).
-_DISCOUNTS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.0)
+#: Candidate saturations (tracks per full block vote; inf: votes grow with every track).
+_SATURATIONS = (1.0, 4.0, 16.0, 64.0, math.inf)
+#: Candidate prior counts ``c`` of the Beta(c, c) prior (the largest all but ignores the data).
+_PRIORS = (0.25, 1.0, 4.0, 16.0, 64.0)
 #: Contiguous time blocks of the cross-validation.
 _CV_BLOCKS = 5
 
@@ -113,65 +127,71 @@ class _Lattice:
 
 
 class TravelSense:
-    """Beta posterior of the local share of cluster-A flow (module docstring).
+    """Posterior of the local share of cluster-A flow from time-block votes (module docstring).
 
     Args:
         bandwidth: kernel width ``h`` (m); None chooses it by cross-validation.
-        discount: factor on the effective counts, in [0, 1]; None chooses it by cross-validation.
-        prior_count: ``a`` of the symmetric Beta(a, a) prior (1: uniform).
+        saturation: ``k``, the tracks that make one block's vote count fully (``inf``: every track
+            counts); None chooses it by cross-validation.
+        prior_count: ``c`` of the symmetric Beta(c, c) prior; None chooses it by cross-validation.
+        n_blocks: contiguous time blocks of the tracks (by start time).
 
-    Attributes set by :meth:`fit`: ``bandwidth_`` (m), ``discount_``, ``candidates_`` (m) and
-    ``cv_log_likelihood_`` (candidate bandwidth x candidate discount, nats per tuple), ``n_tracks_``.
+    Attributes set by :meth:`fit`: ``bandwidth_`` (m), ``saturation_``, ``prior_count_``,
+    ``candidates_`` (m), ``cv_log_likelihood_`` (bandwidth x saturation x prior, nats per tuple),
+    ``n_blocks_``, ``n_tracks_``.
     """
 
-    def __init__(self, bandwidth: float | None = None, discount: float | None = None,
-                 prior_count: float = 1.0) -> None:
+    def __init__(self, bandwidth: float | None = None, saturation: float | None = None,
+                 prior_count: float | None = None, n_blocks: int = _CV_BLOCKS) -> None:
         self.bandwidth = bandwidth
-        self.discount = discount
+        self.saturation = saturation
         self.prior_count = prior_count
+        self.n_blocks = n_blocks
 
-    def fit(self, tracks: Sequence[Track], clusters: np.ndarray) -> TravelSense:
-        """Learn from moving ``tracks`` (in ``map``) and their clusters (A or B, one per track)."""
-        clusters = np.asarray(clusters)
+    def fit(self, tracks: Sequence[Track], along: np.ndarray) -> TravelSense:
+        """Learn from moving ``tracks`` (in ``map``) and the sense of each of their tuples
+        (``along``, bool, concatenated over the tracks: True where the tuple goes the cluster-A way)."""
         if len(tracks) == 0:
             raise TravelSenseError('no track to learn the travel sense from')
-        if len(clusters) != len(tracks):
-            raise TravelSenseError(f'{len(tracks)} tracks but {len(clusters)} cluster labels')
-        if not self.prior_count > 0.0:
-            raise TravelSenseError('prior_count must be positive')
-        if self.discount is not None and not 0.0 <= self.discount <= 1.0:
-            raise TravelSenseError('discount must be in [0, 1]')
-        discounts = _DISCOUNTS if self.discount is None else (float(self.discount),)
+        is_a = np.asarray(along, dtype=bool).reshape(-1)
+        if len(is_a) != sum(len(t) for t in tracks):
+            raise TravelSenseError(f'{sum(len(t) for t in tracks)} tuples but {len(is_a)} senses')
+        for name, value, low in (('bandwidth', self.bandwidth, 0.0), ('saturation', self.saturation, 0.0),
+                                 ('prior_count', self.prior_count, 0.0)):
+            if value is not None and not value > low:
+                raise TravelSenseError(f'{name} must be positive')
+        if int(self.n_blocks) < 1:
+            raise TravelSenseError('n_blocks must be at least 1')
         xy = np.concatenate([t.xy for t in tracks])
         ds = np.concatenate([path_lengths(t) for t in tracks])
-        is_a = np.concatenate([np.full(len(t), c == CLUSTER_A) for t, c in zip(tracks, clusters)])
-        owner = np.repeat(np.arange(len(tracks)), [len(t) for t in tracks])
-        self._xy, self._weights = xy, np.column_stack([ds * is_a, ds * ~is_a])
-        self.n_tracks_ = len(tracks)
-        starts = np.array([float(t.t[0]) for t in tracks])
-        n_blocks = min(_CV_BLOCKS, len(tracks))
-        order = np.argsort(starts, kind='stable')
+        order = np.argsort([float(t.t[0]) for t in tracks], kind='stable')
+        self.n_blocks_ = min(int(self.n_blocks), len(tracks))
         track_block = np.empty(len(tracks), dtype=np.int64)
-        for k, members in enumerate(np.array_split(order, n_blocks)):
+        for k, members in enumerate(np.array_split(order, self.n_blocks_)):
             track_block[members] = k
-        block = track_block[owner]
-        if self.bandwidth is not None:
-            if not self.bandwidth > 0.0:
-                raise TravelSenseError('bandwidth must be positive')
-            self.candidates_ = np.array([float(self.bandwidth)])
-        else:
-            self.candidates_ = self._candidates(tracks, xy)
-        if n_blocks >= 2:
-            self.cv_log_likelihood_ = np.array([self._block_scores(h, block, is_a, discounts)
+        block = np.repeat(track_block, [len(t) for t in tracks])
+        self._xy = xy
+        # Per block, the path lengths of its A and B tuples: columns (A_0, B_0, A_1, B_1, ...).
+        self._weights = np.zeros((len(xy), 2 * self.n_blocks_))
+        self._weights[np.arange(len(xy)), 2 * block + (~is_a)] = ds
+        self.n_tracks_ = len(tracks)
+        self.candidates_ = (np.array([float(self.bandwidth)]) if self.bandwidth is not None
+                            else self._candidates(tracks, xy))
+        saturations = _SATURATIONS if self.saturation is None else (float(self.saturation),)
+        priors = _PRIORS if self.prior_count is None else (float(self.prior_count),)
+        if self.n_blocks_ >= 2 and (len(self.candidates_), len(saturations), len(priors)) != (1, 1, 1):
+            self.cv_log_likelihood_ = np.array([self._cv_scores(h, block, is_a, saturations, priors)
                                                 for h in self.candidates_])
-            best_h, best_d = np.unravel_index(int(np.argmax(self.cv_log_likelihood_)), self.cv_log_likelihood_.shape)
+            best = np.unravel_index(int(np.argmax(self.cv_log_likelihood_)), self.cv_log_likelihood_.shape)
         else:
-            self.cv_log_likelihood_ = np.full((len(self.candidates_), len(discounts)), np.nan)
-            best_h, best_d = 0, 0
-        self.bandwidth_ = float(self.candidates_[best_h])
-        self.discount_ = float(discounts[best_d])
+            self.cv_log_likelihood_ = np.full((len(self.candidates_), len(saturations), len(priors)), np.nan)
+            best = (0, 0, 0)
+        self.bandwidth_ = float(self.candidates_[best[0]])
+        self.saturation_ = float(saturations[best[1]])
+        self.prior_count_ = float(priors[best[2]])
         self._lattice = self._make_lattice(self.bandwidth_)
-        self._counts = self._lattice.sums(xy, self._weights) / (math.sqrt(2.0 * math.pi) * self.bandwidth_)
+        self._counts = (self._lattice.sums(xy, self._weights)
+                        / (math.sqrt(2.0 * math.pi) * self.bandwidth_)).astype(np.float32)
         return self
 
     @staticmethod
@@ -186,39 +206,50 @@ class TravelSense:
         margin = _CUTOFF * h
         return _Lattice(self._xy.min(axis=0) - margin, self._xy.max(axis=0) + margin, h)
 
-    def _block_scores(self, h: float, block: np.ndarray, is_a: np.ndarray,
-                      discounts: Sequence[float]) -> np.ndarray:
-        """Mean log-likelihood of the tuples' labels, each time block's counts from the other blocks
-        only, for every candidate discount."""
+    def _cv_scores(self, h: float, block: np.ndarray, is_a: np.ndarray, saturations: Sequence[float],
+                   priors: Sequence[float]) -> np.ndarray:
+        """Mean log-likelihood of the tuples' senses, each block's tuples predicted from the other
+        blocks' votes only, for every (saturation, prior) pair."""
         lattice = self._make_lattice(h)
-        total = np.zeros((len(block), 2))
-        own = np.zeros((len(block), 2))
-        for k in range(int(block.max()) + 1):
-            inside = block == k
-            at_points = lattice.at(lattice.sums(self._xy[inside], self._weights[inside]), self._xy)
-            total += at_points
-            own[inside] = at_points[inside]
-        counts = np.clip(total - own, 0.0, None) / (math.sqrt(2.0 * math.pi) * h)
-        scores = []
-        for discount in discounts:
-            mean, _ = self._posterior(discount * counts)
-            scores.append(float(np.mean(np.log(np.where(is_a, mean, 1.0 - mean)))))
-        return np.array(scores)
+        counts = np.empty((len(block), self.n_blocks_, 2))
+        for k in range(self.n_blocks_):     # one block's lattice at a time: memory of two channels
+            counts[:, k] = lattice.at(lattice.sums(self._xy, self._weights[:, 2 * k:2 * k + 2]), self._xy)
+        counts = np.clip(counts, 0.0, None) / (math.sqrt(2.0 * math.pi) * h)
+        counts[np.arange(len(block)), block] = 0.0          # a tuple's own block does not vote
+        scores = np.empty((len(saturations), len(priors)))
+        for i, k in enumerate(saturations):
+            votes_a, votes = self._votes(counts, k)
+            for j, c in enumerate(priors):
+                mean = (c + votes_a) / (2.0 * c + votes)
+                scores[i, j] = float(np.mean(np.log(np.where(is_a, mean, 1.0 - mean))))
+        return scores
 
-    def _posterior(self, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        a = self.prior_count + counts[..., 0]
-        b = self.prior_count + counts[..., 1]
-        mean = a / (a + b)
-        return mean, mean * (1.0 - mean) / (a + b + 1.0)
+    @staticmethod
+    def _votes(counts: np.ndarray, saturation: float) -> tuple[np.ndarray, np.ndarray]:
+        """Cluster-A votes and all votes from per-block counts ``(..., blocks, 2)``."""
+        n = counts[..., 0] + counts[..., 1]
+        weight = n / (1.0 + n / saturation)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            share = np.where(n > 0, counts[..., 0] / n, 0.5)
+        return np.sum(weight * share, axis=-1), np.sum(weight, axis=-1)
+
+    def block_counts(self, xy: np.ndarray) -> np.ndarray:
+        """Effective numbers of cluster-A and cluster-B tracks near positions ``xy`` (n, 2), per
+        time block: shape (n, blocks, 2)."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        out = self._lattice.at(self._counts, xy).reshape(len(xy), self.n_blocks_, 2)
+        return np.clip(out.astype(np.float64), 0.0, None)
 
     def effective_counts(self, xy: np.ndarray) -> np.ndarray:
         """Effective numbers of cluster-A and cluster-B tracks near positions ``xy`` (n, 2) -> (n, 2)."""
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        return self.discount_ * np.clip(self._lattice.at(self._counts, xy), 0.0, None)
+        return self.block_counts(xy).sum(axis=1)
 
     def predict(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance of ``p_A`` at positions ``xy`` (n, 2) in ``map``."""
-        return self._posterior(self.effective_counts(xy))
+        votes_a, votes = self._votes(self.block_counts(xy), self.saturation_)
+        c = self.prior_count_
+        mean = (c + votes_a) / (2.0 * c + votes)
+        return mean, mean * (1.0 - mean) / (2.0 * c + votes + 1.0)
 
     def predict_grid(self, geometry: GridGeometry, band_rows: int = 256) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance of ``p_A`` at the cell centres of ``geometry``, (height, width)."""
@@ -232,6 +263,22 @@ class TravelSense:
             mean[r0:r0 + len(ys)] = m.reshape(len(ys), -1)
             var[r0:r0 + len(ys)] = v.reshape(len(ys), -1)
         return mean, var
+
+
+def cluster_senses(tracks: Sequence[Track], clusters: np.ndarray) -> np.ndarray:
+    """Per-tuple sense from the clustering: True for the tuples of cluster-A tracks."""
+    clusters = np.asarray(clusters)
+    if len(clusters) != len(tracks):
+        raise TravelSenseError(f'{len(tracks)} tracks but {len(clusters)} cluster labels')
+    if len(tracks) == 0:
+        return np.zeros(0, dtype=bool)
+    return np.concatenate([np.full(len(t), c == CLUSTER_A) for t, c in zip(tracks, clusters)])
+
+
+def field_senses(v: np.ndarray, field: np.ndarray) -> np.ndarray:
+    """Per-tuple sense from the learned field: True where the velocity ``v`` (n, 2) goes along the
+    cluster-A field ``field`` (n, 2) at its position (``v . field >= 0``)."""
+    return np.einsum('ij,ij->i', np.asarray(v, float), np.asarray(field, float)) >= 0.0
 
 
 def weighted_bidirectional_logpdf(v: np.ndarray, mean: np.ndarray, var: np.ndarray, p_a: np.ndarray) -> np.ndarray:
