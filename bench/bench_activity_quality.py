@@ -181,7 +181,8 @@ def run_sim(args: argparse.Namespace) -> dict:
     return {'confusion': cm.tolist(), 'cluster_error': [flip_global, flip_strata, local]}
 
 
-METHODS = ('GP 1/2-1/2', 'GP travel sense', 'CLiFF-map', 'histogram (tuned)', 'axial mean (tuned)')
+METHODS = ('GP 1/2-1/2', 'GP travel sense', 'GP sense + spread', 'CLiFF-map', 'histogram (tuned)',
+           'axial mean (tuned)')
 #: Settings searched on the validation split of the training blocks (never the test block).
 HISTOGRAM_GRID = {'cell_size': (0.5, 1.0, 2.0, 4.0), 'pseudo_count': (0.01, 0.05, 0.2, 1.0)}
 AXIAL_GRID = {'cell_size': (0.5, 1.0, 2.0, 4.0), 'prior_count': (0.5, 1.0, 4.0)}
@@ -211,6 +212,7 @@ def real_fold(train: list, test: list) -> dict:
                            pred['vy_var'] + gp.gps_['vy'].hyperparameters_.noise_std ** 2])
     out['ll']['GP 1/2-1/2'] = bidirectional_logpdf(v, mean, var)
     out['ll']['GP travel sense'] = weighted_bidirectional_logpdf(v, mean, var, pred['p_a_mean'])
+    out['ll']['GP sense + spread'] = gp.velocity_logpdf(xy, v, pred)
 
     cliff, out['fit_s']['CLiFF-map'] = _timed(CliffMap().fit, train_xy, train_v)
     out['ll']['CLiFF-map'], out['predict_s']['CLiFF-map'] = _timed(cliff.logpdf, xy, v)
@@ -247,10 +249,12 @@ def _summarise(folds: list[dict], label: str) -> None:
         med = np.median(cat[name][strata['one_way']]) if strata['one_way'].any() else np.nan
         print(f'    {name:22s}{row}{med:13.3f}')
     print('    points per column: ' + ', '.join(f'{c} {int(m.sum())}' for c, m in cols))
-    gain = cat['GP travel sense'] - cat['CLiFF-map']
-    print(f'    GP travel sense - CLiFF-map: mean {gain.mean():+.3f}, dense {gain[strata["dense"]].mean():+.3f}, '
-          f'one-way median {np.median(gain[strata["one_way"]]) if strata["one_way"].any() else np.nan:+.3f}; '
-          f'GP travel sense - GP 1/2-1/2: {np.mean(cat["GP travel sense"] - cat["GP 1/2-1/2"]):+.3f}')
+    for name in ('GP travel sense', 'GP sense + spread'):
+        gain = cat[name] - cat['CLiFF-map']
+        dense = f'{gain[strata["dense"]].mean():+.3f}' if strata['dense'].any() else 'n/a'
+        print(f'    {name} - CLiFF-map: mean {gain.mean():+.3f}, dense {dense}, one-way median '
+              f'{np.median(cat[name][strata["one_way"]]) - np.median(cat["CLiFF-map"][strata["one_way"]]):+.3f}; '
+              f'{name} - GP 1/2-1/2: {np.mean(cat[name] - cat["GP 1/2-1/2"]):+.3f}')
     for name in folds[0]['err']:
         values = np.concatenate([f['err'][name] for f in folds])
         print(f'    direction error, {name:31s} (deg): {_pct(values[np.isfinite(values)])}')

@@ -38,6 +38,7 @@ from ..core.tracks import Track
 from .circular import projected_normal_direction
 from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
 from .gp import SparseGPRegressor
+from .local_spread import LocalVelocitySpread, weighted_bidirectional_logpdf_cov
 from .track_classification import TrackClass, TrackClassifier
 from .track_counts import track_counts
 from .travel_sense import SENSE_LABELS, TravelSense, cluster_senses, dominant_direction, field_senses
@@ -184,15 +185,19 @@ class ActivityModel:
         return self._layers(geometry, [prediction for _, prediction in pairs], time.perf_counter())
 
     def _fit_travel_sense(self) -> None:
-        """The travel-sense model from the moving tracks, with senses by :attr:`sense_labels`."""
+        """The travel-sense model from the moving tracks, with senses by :attr:`sense_labels`, and
+        the local spread of their velocities about the field (:mod:`.local_spread`)."""
         with blas_limit(self.blas_threads):
             if self.sense_labels == 'clusters':
                 along = cluster_senses(self.moving_tracks_, self.clusters_)
-            else:
-                xy = np.concatenate([t.xy for t in self.moving_tracks_])
-                field = np.column_stack([self.gps_[t].predict(xy, return_var=False)[0] for t in ('vx', 'vy')])
-                along = field_senses(np.concatenate([t.v for t in self.moving_tracks_]), field)
+            xy = np.concatenate([t.xy for t in self.moving_tracks_])
+            v = np.concatenate([t.v for t in self.moving_tracks_])
+            field = np.column_stack([self.gps_[t].predict(xy, return_var=False)[0] for t in ('vx', 'vy')])
+            if self.sense_labels != 'clusters':
+                along = field_senses(v, field)
             self.travel_sense_ = TravelSense().fit(self.moving_tracks_, along)
+            residuals = v - np.where(along, 1.0, -1.0)[:, None] * field
+            self.velocity_spread_ = LocalVelocitySpread().fit(self.moving_tracks_, residuals)
 
     def _gp_training(self, tracks: Sequence[Track]) -> list[tuple]:
         """Classify and cluster ``tracks`` (setting the fitted attributes but ``gps_``); each
@@ -253,8 +258,9 @@ class ActivityModel:
     def predict_points(self, xy: np.ndarray) -> dict[str, np.ndarray]:
         """GP means and latent variances (``<target>_mean``, ``<target>_var``), the direction
         (``direction_mean``, ``direction_var``), ``observed``, the travel sense (``p_a_mean``,
-        ``p_a_var``) and the signed ``dominant_direction`` (NaN where the flow is not one-way) at
-        positions ``xy`` (n, 2) in ``map``."""
+        ``p_a_var``), the signed ``dominant_direction`` (NaN where the flow is not one-way) and the
+        local velocity spread (``spread_xx``, ``spread_xy``, ``spread_yy``, (m/s)^2) at positions
+        ``xy`` (n, 2) in ``map``."""
         out: dict[str, np.ndarray] = {}
         with blas_limit(self.blas_threads):
             for target in GP_TARGETS:
@@ -266,7 +272,18 @@ class ActivityModel:
         out['observed'] = self._observed(out)
         out['p_a_mean'], out['p_a_var'] = self.travel_sense_.predict(xy)
         out['dominant_direction'] = dominant_direction(out['direction_mean'], out['p_a_mean'])
+        spread = self.velocity_spread_.predict(xy)
+        out['spread_xx'], out['spread_xy'], out['spread_yy'] = spread[:, 0], spread[:, 1], spread[:, 2]
         return out
+
+    def velocity_logpdf(self, xy: np.ndarray, v: np.ndarray,
+                        predicted: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+        """Log density (per (m/s)^2) of velocities ``v`` (n, 2) at positions ``xy`` (n, 2) in ``map``:
+        ``p_A N(mu, S) + (1 - p_A) N(-mu, S)`` with ``mu`` the velocity GPs' means and ``S`` their
+        latent variances plus the local spread. ``predicted``: :meth:`predict_points` of ``xy``, if known."""
+        p = self.predict_points(xy) if predicted is None else predicted
+        cov = np.column_stack([p['spread_xx'] + p['vx_var'], p['spread_xy'], p['spread_yy'] + p['vy_var']])
+        return weighted_bidirectional_logpdf_cov(v, np.column_stack([p['vx_mean'], p['vy_mean']]), cov, p['p_a_mean'])
 
     def summary(self) -> dict[str, Any]:
         """Counts, cluster sizes, tuples, hyperparameters and learning time (docs/interfaces.md)."""

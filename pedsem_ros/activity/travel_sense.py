@@ -50,7 +50,8 @@ from ..core.grid import GridGeometry
 from ..core.tracks import Track
 from .clustering import CLUSTER_A
 
-__all__ = ['TravelSenseError', 'TravelSense', 'path_lengths', 'cluster_senses', 'field_senses',
+__all__ = ['TravelSenseError', 'TravelSense', 'KernelLattice', 'time_blocks', 'bandwidth_candidates',
+           'path_lengths', 'cluster_senses', 'field_senses',
            'weighted_bidirectional_logpdf',
            'dominant_direction', 'ONE_WAY_SHARE', 'SENSE_LABELS']
 
@@ -87,7 +88,27 @@ def path_lengths(track: Track) -> np.ndarray:
     return 0.5 * (np.r_[0.0, step] + np.r_[step, 0.0])
 
 
-class _Lattice:
+def time_blocks(tracks: Sequence[Track], n_blocks: int) -> np.ndarray:
+    """Per tuple (concatenated over ``tracks``), the index of its track's contiguous time block:
+    tracks by start time cut into ``n_blocks`` blocks of (nearly) equal numbers of tracks."""
+    order = np.argsort([float(t.t[0]) for t in tracks], kind='stable')
+    track_block = np.empty(len(tracks), dtype=np.int64)
+    for k, members in enumerate(np.array_split(order, n_blocks)):
+        track_block[members] = k
+    return np.repeat(track_block, [len(t) for t in tracks])
+
+
+def bandwidth_candidates(tracks: Sequence[Track], xy: np.ndarray, n: int = _N_CANDIDATES) -> np.ndarray:
+    """Kernel widths (m) to search: geometric from the tracks' median step length (the data's
+    spatial resolution) to a quarter of the data's extent."""
+    steps = np.concatenate([np.hypot(*np.diff(t.xy, axis=0).T) for t in tracks if len(t) > 1] or [np.zeros(0)])
+    steps = steps[steps > 0]
+    low = float(np.median(steps)) if steps.size else 0.1
+    high = max(0.25 * float(np.max(np.ptp(xy, axis=0))), 2.0 * low)
+    return np.geomspace(low, high, n)
+
+
+class KernelLattice:
     """Kernel sums of weighted points on a regular lattice (spacing ``step``) of a box."""
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, bandwidth: float) -> None:
@@ -164,19 +185,15 @@ class TravelSense:
             raise TravelSenseError('n_blocks must be at least 1')
         xy = np.concatenate([t.xy for t in tracks])
         ds = np.concatenate([path_lengths(t) for t in tracks])
-        order = np.argsort([float(t.t[0]) for t in tracks], kind='stable')
         self.n_blocks_ = min(int(self.n_blocks), len(tracks))
-        track_block = np.empty(len(tracks), dtype=np.int64)
-        for k, members in enumerate(np.array_split(order, self.n_blocks_)):
-            track_block[members] = k
-        block = np.repeat(track_block, [len(t) for t in tracks])
+        block = time_blocks(tracks, self.n_blocks_)
         self._xy = xy
         # Per block, the path lengths of its A and B tuples: columns (A_0, B_0, A_1, B_1, ...).
         self._weights = np.zeros((len(xy), 2 * self.n_blocks_))
         self._weights[np.arange(len(xy)), 2 * block + (~is_a)] = ds
         self.n_tracks_ = len(tracks)
         self.candidates_ = (np.array([float(self.bandwidth)]) if self.bandwidth is not None
-                            else self._candidates(tracks, xy))
+                            else bandwidth_candidates(tracks, xy))
         saturations = _SATURATIONS if self.saturation is None else (float(self.saturation),)
         priors = _PRIORS if self.prior_count is None else (float(self.prior_count),)
         if self.n_blocks_ >= 2 and (len(self.candidates_), len(saturations), len(priors)) != (1, 1, 1):
@@ -194,17 +211,9 @@ class TravelSense:
                         / (math.sqrt(2.0 * math.pi) * self.bandwidth_)).astype(np.float32)
         return self
 
-    @staticmethod
-    def _candidates(tracks: Sequence[Track], xy: np.ndarray) -> np.ndarray:
-        steps = np.concatenate([np.hypot(*np.diff(t.xy, axis=0).T) for t in tracks if len(t) > 1] or [np.zeros(0)])
-        steps = steps[steps > 0]
-        low = float(np.median(steps)) if steps.size else 0.1
-        high = max(0.25 * float(np.max(np.ptp(xy, axis=0))), 2.0 * low)
-        return np.geomspace(low, high, _N_CANDIDATES)
-
-    def _make_lattice(self, h: float) -> _Lattice:
+    def _make_lattice(self, h: float) -> KernelLattice:
         margin = _CUTOFF * h
-        return _Lattice(self._xy.min(axis=0) - margin, self._xy.max(axis=0) + margin, h)
+        return KernelLattice(self._xy.min(axis=0) - margin, self._xy.max(axis=0) + margin, h)
 
     def _cv_scores(self, h: float, block: np.ndarray, is_a: np.ndarray, saturations: Sequence[float],
                    priors: Sequence[float]) -> np.ndarray:

@@ -10,7 +10,7 @@ result is published from the executor, all with MAP QoS (reliable, transient loc
 
 * ``activity/layers`` - ``PointCloud2`` grid layers (lossless float32, docs/interfaces.md) with
   the activity layers ``speed_mean speed_var vx_mean vx_var vy_mean vy_var direction_mean
-  direction_var track_count observed``;
+  direction_var track_count observed p_a_mean p_a_var`` (``p_a_*``: the travel sense);
 * ``activity/speed_grid`` - ``OccupancyGrid``: mean speed, 0..100 = 0..``display_max_speed``,
   -1 where unobserved;
 * ``activity/direction_markers`` - ``MarkerArray``: arrows along the mean direction on observed
