@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..core.tracks import Track
-from .travel_sense import KernelLattice, bandwidth_candidates, path_lengths, time_blocks
+from .travel_sense import MAX_CV_LATTICE, KernelLattice, bandwidth_candidates, path_lengths, time_blocks
 
 __all__ = ['LocalSpreadError', 'LocalVelocitySpread', 'gaussian_logpdf_cov', 'weighted_bidirectional_logpdf_cov']
 
@@ -119,12 +119,13 @@ class LocalVelocitySpread:
         self._sums = (self._lattice.sums(xy, moments) / (math.sqrt(2.0 * math.pi) * self.bandwidth_)).astype(np.float32)
         return self
 
-    def _make_lattice(self, h: float) -> KernelLattice:
-        return KernelLattice(self._xy.min(axis=0) - _CUTOFF * h, self._xy.max(axis=0) + _CUTOFF * h, h)
+    def _make_lattice(self, h: float, max_cells: int | None = None) -> KernelLattice:
+        lo, hi = self._xy.min(axis=0) - _CUTOFF * h, self._xy.max(axis=0) + _CUTOFF * h
+        return KernelLattice(lo, hi, h) if max_cells is None else KernelLattice(lo, hi, h, max_cells)
 
     def _cv_scores(self, h: float, moments: np.ndarray, r: np.ndarray, block: np.ndarray, n_blocks: int,
                    priors: Sequence[float]) -> np.ndarray:
-        lattice = self._make_lattice(h)
+        lattice = self._make_lattice(h, MAX_CV_LATTICE)
         total = np.zeros((len(r), 4))
         own = np.zeros((len(r), 4))
         for k in range(n_blocks):

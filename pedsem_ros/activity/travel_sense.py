@@ -34,7 +34,8 @@ with a Beta posterior:
 
 Counts are kernel sums evaluated on a lattice of spacing ``h / 4`` (tuples deposited bilinearly
 on the lattice, then a separable Gaussian filter, then bilinear interpolation): within about 1 %
-of the exact sums.
+of the exact sums. The lattice is coarsened to at most 2 M nodes (400 k while cross-validating,
+where it only ranks the candidates), so time and memory stay bounded on a campus.
 Positions in ``map`` (m). Never imports rclpy.
 """
 from __future__ import annotations
@@ -53,7 +54,7 @@ from .clustering import CLUSTER_A
 __all__ = ['TravelSenseError', 'TravelSense', 'KernelLattice', 'time_blocks', 'bandwidth_candidates',
            'path_lengths', 'cluster_senses', 'field_senses',
            'weighted_bidirectional_logpdf',
-           'dominant_direction', 'ONE_WAY_SHARE', 'SENSE_LABELS']
+           'dominant_direction', 'ONE_WAY_SHARE', 'SENSE_LABELS', 'MAX_CV_LATTICE']
 
 #: Sources of the per-tuple sense (see the module docstring).
 SENSE_LABELS = ('field', 'clusters')
@@ -66,6 +67,8 @@ _CUTOFF = 4.0
 _LATTICE_STEP = 0.25
 #: The largest lattice (cells); a finer one is coarsened to this size.
 _MAX_LATTICE = 2_000_000
+#: The largest lattice of the cross-validation (a coarser one only ranks the candidates).
+MAX_CV_LATTICE = 400_000
 #: Candidate bandwidths in the cross-validated search.
 _N_CANDIDATES = 8
 #: Candidate saturations (tracks per full block vote; inf: votes grow with every track).
@@ -111,12 +114,12 @@ def bandwidth_candidates(tracks: Sequence[Track], xy: np.ndarray, n: int = _N_CA
 class KernelLattice:
     """Kernel sums of weighted points on a regular lattice (spacing ``step``) of a box."""
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray, bandwidth: float) -> None:
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, bandwidth: float, max_cells: int = _MAX_LATTICE) -> None:
         step = _LATTICE_STEP * bandwidth
         extent = np.maximum(hi - lo, step)
         cells = float(np.prod(np.ceil(extent / step) + 1))
-        if cells > _MAX_LATTICE:
-            step *= math.sqrt(cells / _MAX_LATTICE)
+        if cells > max_cells:
+            step *= math.sqrt(cells / max_cells)
         self.step = step
         self.lo = lo
         self.shape = tuple(int(n) for n in np.ceil(extent / step).astype(int) + 1)
@@ -211,15 +214,15 @@ class TravelSense:
                         / (math.sqrt(2.0 * math.pi) * self.bandwidth_)).astype(np.float32)
         return self
 
-    def _make_lattice(self, h: float) -> KernelLattice:
+    def _make_lattice(self, h: float, max_cells: int = _MAX_LATTICE) -> KernelLattice:
         margin = _CUTOFF * h
-        return KernelLattice(self._xy.min(axis=0) - margin, self._xy.max(axis=0) + margin, h)
+        return KernelLattice(self._xy.min(axis=0) - margin, self._xy.max(axis=0) + margin, h, max_cells)
 
     def _cv_scores(self, h: float, block: np.ndarray, is_a: np.ndarray, saturations: Sequence[float],
                    priors: Sequence[float]) -> np.ndarray:
         """Mean log-likelihood of the tuples' senses, each block's tuples predicted from the other
         blocks' votes only, for every (saturation, prior) pair."""
-        lattice = self._make_lattice(h)
+        lattice = self._make_lattice(h, MAX_CV_LATTICE)
         counts = np.empty((len(block), self.n_blocks_, 2))
         for k in range(self.n_blocks_):     # one block's lattice at a time: memory of two channels
             counts[:, k] = lattice.at(lattice.sums(self._xy, self._weights[:, 2 * k:2 * k + 2]), self._xy)
