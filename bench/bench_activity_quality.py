@@ -255,6 +255,10 @@ def _summarise(folds: list[dict], label: str) -> None:
         print(f'    {name} - CLiFF-map: mean {gain.mean():+.3f}, dense {dense}, one-way median '
               f'{np.median(cat[name][strata["one_way"]]) - np.median(cat["CLiFF-map"][strata["one_way"]]):+.3f}; '
               f'{name} - GP 1/2-1/2: {np.mean(cat[name] - cat["GP 1/2-1/2"]):+.3f}')
+    print('    per fold (test block 0..4), GP sense + spread - GP 1/2-1/2: ' + ', '.join(
+        f'{np.mean(f["ll"]["GP sense + spread"] - f["ll"]["GP 1/2-1/2"]):+.3f}' for f in folds)
+        + '; - CLiFF-map: ' + ', '.join(
+        f'{np.mean(f["ll"]["GP sense + spread"] - f["ll"]["CLiFF-map"]):+.3f}' for f in folds))
     for name in folds[0]['err']:
         values = np.concatenate([f['err'][name] for f in folds])
         print(f'    direction error, {name:31s} (deg): {_pct(values[np.isfinite(values)])}')

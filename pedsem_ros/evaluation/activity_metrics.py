@@ -209,7 +209,11 @@ def load_obsmat_tracks(path: str | Path, period: float = 0.4, min_points: int = 
 
 
 def split_tracks(tracks: Sequence[Track], every: int = 5, offset: int = 0) -> tuple[list[Track], list[Track]]:
-    """(train, held out): every ``every``-th track (from ``offset``) is held out."""
+    """(train, held out): every ``every``-th track (from ``offset``) is held out.
+
+    Walking groups have consecutive ids, so this split puts partners on both sides (a leak); the
+    held-out benchmarks use :func:`pedsem_ros.evaluation.heldout.time_block_folds` instead.
+    """
     held = [t for k, t in enumerate(tracks) if k % every == offset % every]
     train = [t for k, t in enumerate(tracks) if k % every != offset % every]
     return train, held
