@@ -30,10 +30,7 @@ with a Beta posterior:
   step length (the data's spatial resolution) to a quarter of the data's extent, ``k`` over
   ``1, 4, 16, 64, inf`` tracks, ``c`` over ``1/4 .. 64`` (where the senses do not carry over
   between blocks, the largest ``c`` wins and ``p_A`` stays near 1/2): no length or weight is
-  fixed in advance. Of the settings whose score is within one standard error of the best (the
-  error of the paired difference over the five blocks) the least bold one is kept, the one whose
-  predictions lie closest to 1/2 on average: a sense is learned only where the blocks agree
-  clearly that it carries over.
+  fixed in advance.
 
 Counts are kernel sums evaluated on a lattice of spacing ``h / 4`` (tuples deposited bilinearly
 on the lattice, then a separable Gaussian filter, then bilinear interpolation): within about 1 %
@@ -203,11 +200,9 @@ class TravelSense:
         saturations = _SATURATIONS if self.saturation is None else (float(self.saturation),)
         priors = _PRIORS if self.prior_count is None else (float(self.prior_count),)
         if self.n_blocks_ >= 2 and (len(self.candidates_), len(saturations), len(priors)) != (1, 1, 1):
-            results = [self._cv_scores(h, block, is_a, saturations, priors) for h in self.candidates_]
-            per_block = np.array([r[0] for r in results])          # (h, k, c, blocks)
-            boldness = np.array([r[1] for r in results])
-            self.cv_log_likelihood_ = per_block.mean(axis=-1)
-            best = self._one_standard_error(per_block, boldness)
+            self.cv_log_likelihood_ = np.array([self._cv_scores(h, block, is_a, saturations, priors)
+                                                for h in self.candidates_])
+            best = np.unravel_index(int(np.argmax(self.cv_log_likelihood_)), self.cv_log_likelihood_.shape)
         else:
             self.cv_log_likelihood_ = np.full((len(self.candidates_), len(saturations), len(priors)), np.nan)
             best = (0, 0, 0)
@@ -224,38 +219,22 @@ class TravelSense:
         return KernelLattice(self._xy.min(axis=0) - margin, self._xy.max(axis=0) + margin, h, max_cells)
 
     def _cv_scores(self, h: float, block: np.ndarray, is_a: np.ndarray, saturations: Sequence[float],
-                   priors: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-        """Per block, the mean log-likelihood of its tuples' senses predicted from the other
-        blocks' votes only, (saturations, priors, blocks); and each pair's boldness, the mean
-        ``|p_A - 1/2|`` of those predictions."""
+                   priors: Sequence[float]) -> np.ndarray:
+        """Mean log-likelihood of the tuples' senses, each block's tuples predicted from the other
+        blocks' votes only, for every (saturation, prior) pair."""
         lattice = self._make_lattice(h, MAX_CV_LATTICE)
         counts = np.empty((len(block), self.n_blocks_, 2))
         for k in range(self.n_blocks_):     # one block's lattice at a time: memory of two channels
             counts[:, k] = lattice.at(lattice.sums(self._xy, self._weights[:, 2 * k:2 * k + 2]), self._xy)
         counts = np.clip(counts, 0.0, None) / (math.sqrt(2.0 * math.pi) * h)
         counts[np.arange(len(block)), block] = 0.0          # a tuple's own block does not vote
-        scores = np.empty((len(saturations), len(priors), self.n_blocks_))
-        boldness = np.empty((len(saturations), len(priors)))
+        scores = np.empty((len(saturations), len(priors)))
         for i, k in enumerate(saturations):
             votes_a, votes = self._votes(counts, k)
             for j, c in enumerate(priors):
                 mean = (c + votes_a) / (2.0 * c + votes)
-                log_p = np.log(np.where(is_a, mean, 1.0 - mean))
-                scores[i, j] = np.bincount(block, log_p, self.n_blocks_) / np.maximum(
-                    np.bincount(block, minlength=self.n_blocks_), 1)
-                boldness[i, j] = float(np.mean(np.abs(mean - 0.5)))
-        return scores, boldness
-
-    @staticmethod
-    def _one_standard_error(per_block: np.ndarray, boldness: np.ndarray) -> tuple[int, ...]:
-        """The least bold setting whose cross-validated score is within one standard error
-        (over the blocks, of its paired difference to the best) of the best score."""
-        mean = per_block.mean(axis=-1)
-        top = np.unravel_index(int(np.argmax(mean)), mean.shape)
-        diff = per_block[top][None, None, None, :] - per_block
-        se = diff.std(axis=-1, ddof=1) / math.sqrt(per_block.shape[-1])
-        eligible = mean >= mean[top] - se
-        return np.unravel_index(int(np.argmin(np.where(eligible, boldness, np.inf))), mean.shape)
+                scores[i, j] = float(np.mean(np.log(np.where(is_a, mean, 1.0 - mean))))
+        return scores
 
     @staticmethod
     def _votes(counts: np.ndarray, saturation: float) -> tuple[np.ndarray, np.ndarray]:
