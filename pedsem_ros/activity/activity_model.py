@@ -13,7 +13,11 @@ Pipeline (tracks in ``map``):
    the projected normal ``N((mu_vx, mu_vy), diag(var_vx, var_vy))`` (:mod:`.circular`), the count
    of distinct moving tracks through the cell (:mod:`.track_counts`) and ``observed`` (every
    GP's posterior variance below ``observed_var_ratio`` x its prior variance; the speed GP alone
-   would not do, as a near-constant speed field learns a length scale of tens of metres).
+   would not do, as a near-constant speed field learns a length scale of tens of metres);
+6. per cell, the travel sense: the Beta posterior mean and variance of ``p_A``, the local share
+   of cluster-A flow (:mod:`.travel_sense`), so that the velocity density there is
+   ``p_A N(mu, S) + (1 - p_A) N(-mu, S)``; :meth:`ActivityModel.predict_points` also gives the
+   signed ``dominant_direction`` where the flow is one-way (:func:`.travel_sense.dominant_direction`).
 
 The layers are exactly those of the "Activity layers" table of docs/interfaces.md
 (:data:`ACTIVITY_LAYERS`), predicted in row bands so memory stays bounded on a 1.07 M-cell grid.
@@ -34,8 +38,10 @@ from ..core.tracks import Track
 from .circular import projected_normal_direction
 from .clustering import CLUSTER_A, CLUSTER_B, BidirectionalClustering
 from .gp import SparseGPRegressor
+from .local_spread import LocalVelocitySpread, weighted_bidirectional_logpdf_cov
 from .track_classification import TrackClass, TrackClassifier
 from .track_counts import track_counts
+from .travel_sense import SENSE_LABELS, TravelSense, cluster_senses, dominant_direction, field_senses
 from .workers import BACKENDS, blas_limit, discard_process_pool, fit_gp, predict_gp, shutdown_count, submit
 
 __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopped', 'ActivityModel',
@@ -44,7 +50,7 @@ __all__ = ['ACTIVITY_LAYERS', 'GP_TARGETS', 'ActivityModelError', 'LearningStopp
 
 #: Layer names of ``activity/layers`` (docs/interfaces.md, "Activity layers"), in order.
 ACTIVITY_LAYERS = ('speed_mean', 'speed_var', 'vx_mean', 'vx_var', 'vy_mean', 'vy_var',
-                   'direction_mean', 'direction_var', 'track_count', 'observed')
+                   'direction_mean', 'direction_var', 'track_count', 'observed', 'p_a_mean', 'p_a_var')
 #: The three regressions, in the order of the layers.
 GP_TARGETS = ('speed', 'vx', 'vy')
 
@@ -101,17 +107,22 @@ class ActivityModel:
         blas_threads: BLAS threads while learning (None leaves the library default). One thread
             per job avoids OpenBLAS oversubscription on small matrices.
         random_state: seed of the GPs' subsampling and restarts.
+        sense_labels: what says whether a training tuple goes the cluster-A way, for the travel
+            sense (:mod:`.travel_sense`): ``'field'`` (its velocity against the learned field) or
+            ``'clusters'`` (its track's cluster).
 
     Attributes set by :meth:`fit`: ``track_classes_`` (per input track), ``track_features_``,
-    ``moving_tracks_``, ``clusters_`` (per moving track), ``clustering_``, ``gps_`` (dict by
-    target), ``n_tuples_``, ``fit_seconds_``.
+    ``moving_tracks_``, ``clusters_`` (per moving track), ``clustering_``, ``travel_sense_``
+    (:class:`~pedsem_ros.activity.travel_sense.TravelSense`), ``gps_`` (dict by target),
+    ``n_tuples_``, ``fit_seconds_``.
     """
 
     def __init__(self, classifier: TrackClassifier | None = None, distance_const: float = 1.0,
                  gp_params: Mapping[str, Any] | None = None, observed_var_ratio: float = 0.5,
                  n_jobs: int = 2, backend: str = 'threads', blas_threads: int | None = 1,
-                 random_state: int = 0) -> None:
+                 random_state: int = 0, sense_labels: str = 'field') -> None:
         self.classifier = classifier
+        self.sense_labels = sense_labels
         self.distance_const = distance_const
         self.gp_params = gp_params
         self.observed_var_ratio = observed_var_ratio
@@ -157,6 +168,7 @@ class ActivityModel:
         start = time.perf_counter()
         fitted = self._map_gps(fit_gp, self._gp_training(tracks))
         self.gps_: dict[str, SparseGPRegressor] = dict(zip(GP_TARGETS, fitted))
+        self._fit_travel_sense()
         self.fit_seconds_ = time.perf_counter() - start
         return self
 
@@ -168,14 +180,32 @@ class ActivityModel:
         start = time.perf_counter()
         pairs = self._map_gps(fit_gp, self._gp_training(tracks), then=(predict_gp, (geometry,)))
         self.gps_ = dict(zip(GP_TARGETS, [gp for gp, _ in pairs]))
+        self._fit_travel_sense()
         self.fit_seconds_ = time.perf_counter() - start
         return self._layers(geometry, [prediction for _, prediction in pairs], time.perf_counter())
+
+    def _fit_travel_sense(self) -> None:
+        """The travel-sense model from the moving tracks, with senses by :attr:`sense_labels`, and
+        the local spread of their velocities about the field (:mod:`.local_spread`)."""
+        with blas_limit(self.blas_threads):
+            if self.sense_labels == 'clusters':
+                along = cluster_senses(self.moving_tracks_, self.clusters_)
+            xy = np.concatenate([t.xy for t in self.moving_tracks_])
+            v = np.concatenate([t.v for t in self.moving_tracks_])
+            field = np.column_stack([self.gps_[t].predict(xy, return_var=False)[0] for t in ('vx', 'vy')])
+            if self.sense_labels != 'clusters':
+                along = field_senses(v, field)
+            self.travel_sense_ = TravelSense().fit(self.moving_tracks_, along)
+            residuals = v - np.where(along, 1.0, -1.0)[:, None] * field
+            self.velocity_spread_ = LocalVelocitySpread().fit(self.moving_tracks_, residuals)
 
     def _gp_training(self, tracks: Sequence[Track]) -> list[tuple]:
         """Classify and cluster ``tracks`` (setting the fitted attributes but ``gps_``); each
         GP's ``(X, y, params)``."""
         if not (0.0 < self.observed_var_ratio <= 1.0):
             raise ActivityModelError('observed_var_ratio must be in (0, 1]')
+        if self.sense_labels not in SENSE_LABELS:
+            raise ActivityModelError(f'sense_labels must be one of {SENSE_LABELS}, not {self.sense_labels!r}')
         if self.backend not in BACKENDS:
             raise ActivityModelError(f'backend must be one of {BACKENDS}, not {self.backend!r}')
         classifier = self.classifier if self.classifier is not None else TrackClassifier()
@@ -213,6 +243,7 @@ class ActivityModel:
             grid['direction_var'] = spread
             grid['track_count'] = track_counts(self.moving_tracks_, geometry)
             grid['observed'] = self._observed(grid)
+            grid['p_a_mean'], grid['p_a_var'] = self.travel_sense_.predict_grid(geometry)
         self.predict_seconds_ = time.perf_counter() - start
         return GridMap(geometry, {name: grid[name] for name in ACTIVITY_LAYERS})
 
@@ -226,7 +257,10 @@ class ActivityModel:
 
     def predict_points(self, xy: np.ndarray) -> dict[str, np.ndarray]:
         """GP means and latent variances (``<target>_mean``, ``<target>_var``), the direction
-        (``direction_mean``, ``direction_var``) and ``observed`` at positions ``xy`` (n, 2) in ``map``."""
+        (``direction_mean``, ``direction_var``), ``observed``, the travel sense (``p_a_mean``,
+        ``p_a_var``), the signed ``dominant_direction`` (NaN where the flow is not one-way) and the
+        local velocity spread (``spread_xx``, ``spread_xy``, ``spread_yy``, (m/s)^2) at positions
+        ``xy`` (n, 2) in ``map``."""
         out: dict[str, np.ndarray] = {}
         with blas_limit(self.blas_threads):
             for target in GP_TARGETS:
@@ -236,7 +270,20 @@ class ActivityModel:
         out['direction_mean'], out['direction_var'] = projected_normal_direction(
             out['vx_mean'], out['vy_mean'], out['vx_var'], out['vy_var'])
         out['observed'] = self._observed(out)
+        out['p_a_mean'], out['p_a_var'] = self.travel_sense_.predict(xy)
+        out['dominant_direction'] = dominant_direction(out['direction_mean'], out['p_a_mean'])
+        spread = self.velocity_spread_.predict(xy)
+        out['spread_xx'], out['spread_xy'], out['spread_yy'] = spread[:, 0], spread[:, 1], spread[:, 2]
         return out
+
+    def velocity_logpdf(self, xy: np.ndarray, v: np.ndarray,
+                        predicted: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+        """Log density (per (m/s)^2) of velocities ``v`` (n, 2) at positions ``xy`` (n, 2) in ``map``:
+        ``p_A N(mu, S) + (1 - p_A) N(-mu, S)`` with ``mu`` the velocity GPs' means and ``S`` their
+        latent variances plus the local spread. ``predicted``: :meth:`predict_points` of ``xy``, if known."""
+        p = self.predict_points(xy) if predicted is None else predicted
+        cov = np.column_stack([p['spread_xx'] + p['vx_var'], p['spread_xy'], p['spread_yy'] + p['vy_var']])
+        return weighted_bidirectional_logpdf_cov(v, np.column_stack([p['vx_mean'], p['vy_mean']]), cov, p['p_a_mean'])
 
     def summary(self) -> dict[str, Any]:
         """Counts, cluster sizes, tuples, hyperparameters and learning time (docs/interfaces.md)."""
@@ -250,5 +297,6 @@ class ActivityModel:
             'cluster_b': int(np.sum(self.clusters_ == CLUSTER_B)),
             'tuples': int(self.n_tuples_),
             'hyperparameters': {t: self.gps_[t].hyperparameters_.as_dict() for t in GP_TARGETS},
+            'travel_sense_bandwidth': float(self.travel_sense_.bandwidth_),
             'learn_seconds': float(self.fit_seconds_ + getattr(self, 'predict_seconds_', 0.0)),
         }
