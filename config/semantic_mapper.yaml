@@ -69,10 +69,11 @@ semantic_mapper_node:
     cr_epsilon: 0.01
     # k_cr = p(path | non-CR); <= 0: path area / road area [-1.0 .. 0.9999]
     cr_k: -1.0
-    # std of (sum of distances to the two nearest EE objects - road width), m [0.05 .. 50.0]
-    cr_sigma: 1.0
-    # the non-crossing density of that excess is 1/span, m [0.1 .. 1000.0]
-    cr_span: 20.0
+    # std of (sum of distances to the two nearest EE objects - their expected sum across the road), m;
+    # <= 0: from the objects' measured spreads (docs/semantics.md) [-1.0 .. 50.0]
+    cr_sigma: 0.0
+    # the non-crossing density of that excess is 1/span, m; <= 0: twice the local road width [-1.0 .. 1000.0]
+    cr_span: 0.0
     # beta: Potts weight of the crossing MRF [0.0 .. 100.0]
     cr_beta: 1.0
     # crossing fragments smaller than this are removed; 0: keep all [0 .. 1000000]
@@ -84,8 +85,9 @@ semantic_mapper_node:
     sw_epsilon: 0.01
     # k_sw = p(path | non-SW); <= 0: path area / road area [-1.0 .. 0.9999]
     sw_k: -1.0
-    # SW_r: sidewalk cells lie within this distance of the road boundary, m [0.1 .. 50.0]
-    sw_radius: 4.0
+    # SW_r: sidewalk cells lie within this distance of the road boundary, m; <= 0: per cell from the
+    # measured walking band and the local road width (docs/semantics.md) [-1.0 .. 50.0]
+    sw_radius: 0.0
     # beta: Potts weight of the sidewalk MRF [0.0 .. 100.0]
     sw_beta: 1.0
     # sidewalk fragments smaller than this are removed; 0: keep all [0 .. 1000000]

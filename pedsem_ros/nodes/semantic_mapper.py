@@ -124,17 +124,18 @@ _CORE_PARAMETERS = (
     Param('cr_prior', _D.cr_prior, 'p(CR): class prior of crossing', min=1e-4, max=0.9999),
     Param('cr_epsilon', _D.cr_epsilon, 'epsilon: p(non-path | CR)', min=1e-6, max=0.5),
     Param('cr_k', _D.cr_k, 'k_cr = p(path | non-CR); <= 0: path area / road area', min=-1.0, max=0.9999),
-    Param('cr_sigma', _D.cr_sigma, 'std of (sum of distances to the two nearest EE objects - road width), m',
-          min=0.05, max=50.0),
-    Param('cr_span', _D.cr_span, 'the non-crossing density of that excess is 1/span, m', min=0.1, max=1000.0),
+    Param('cr_sigma', _D.cr_sigma, 'std of (sum of distances to the two nearest EE objects - their expected sum '
+          'across the road), m; <= 0: from the objects\' measured spreads', min=-1.0, max=50.0),
+    Param('cr_span', _D.cr_span, 'the non-crossing density of that excess is 1/span, m; <= 0: twice the local '
+          'road width', min=-1.0, max=1000.0),
     Param('cr_beta', _D.cr_beta, 'beta: Potts weight of the crossing MRF', min=0.0, max=100.0),
     Param('cr_min_fragment_cells', _D.cr_min_fragment_cells,
           'crossing fragments smaller than this are removed; 0: keep all', min=0, max=1000000),
     Param('sw_prior', _D.sw_prior, 'p(SW): class prior of sidewalk', min=1e-4, max=0.9999),
     Param('sw_epsilon', _D.sw_epsilon, 'epsilon: p(non-path | SW)', min=1e-6, max=0.5),
     Param('sw_k', _D.sw_k, 'k_sw = p(path | non-SW); <= 0: path area / road area', min=-1.0, max=0.9999),
-    Param('sw_radius', _D.sw_radius, 'SW_r: sidewalk cells lie within this distance of the road boundary, m',
-          min=0.1, max=50.0),
+    Param('sw_radius', _D.sw_radius, 'SW_r: sidewalk cells lie within this distance of the road boundary, m; '
+          '<= 0: per cell from the measured walking band and the local road width', min=-1.0, max=50.0),
     Param('sw_beta', _D.sw_beta, 'beta: Potts weight of the sidewalk MRF', min=0.0, max=100.0),
     Param('sw_min_fragment_cells', _D.sw_min_fragment_cells,
           'sidewalk fragments smaller than this are removed; 0: keep all', min=0, max=1000000),

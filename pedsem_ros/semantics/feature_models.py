@@ -43,7 +43,8 @@ from pedsem_ros.core.geometry import axial_angle_difference
 __all__ = [
     'acute_angle', 'perpendicular_direction_density', 'parallel_direction_density',
     'uniform_direction_density', 'direction_variance_densities', 'boundary_position_density',
-    'uniform_position_density', 'path_feature_likelihoods', 'crossing_position_densities',
+    'uniform_position_density', 'walking_band_radius', 'path_feature_likelihoods',
+    'crossing_position_densities',
     'naive_bayes_posterior', 'CellFeatures', 'BoundaryCellClassifier',
 ]
 
@@ -93,12 +94,35 @@ def direction_variance_densities(variance: np.ndarray, v_min: float, v_max: floa
     return class_density, nonclass_density
 
 
-def boundary_position_density(distance: np.ndarray, radius: float) -> np.ndarray:
-    """``2 (1 - F/r) / r`` on [0, r], 0 beyond: near the road boundary (entrance/exit, sidewalk)."""
-    if not (radius > 0.0):
-        raise ValueError(f'radius must be positive, got {radius!r}')
+def boundary_position_density(distance: np.ndarray, radius: float | np.ndarray) -> np.ndarray:
+    """``2 (1 - F/r) / r`` on [0, r], 0 beyond: near the road boundary (entrance/exit, sidewalk).
+
+    ``radius`` (m) is a scalar or a per-cell array of the shape of ``distance``.
+    """
+    radius = np.asarray(radius, dtype=np.float64)
+    if not np.all(radius > 0.0):
+        raise ValueError(f'radius must be positive, got {radius.min() if radius.size else radius!r}')
     distance = np.asarray(distance, dtype=np.float64)
     return np.where(_in_range(distance, 0.0, radius), 2.0 * (1.0 - distance / radius) / radius, 0.0)
+
+
+def walking_band_radius(band: float | np.ndarray, road_width: np.ndarray) -> np.ndarray:
+    """Radius ``r`` (m) of the boundary position model whose likelihood ratio is 1 at ``band``.
+
+    The class density ``2 (1 - F/r) / r`` against the non-class ``1 / max(w/2, r)`` exceeds it for
+    ``F < r (1 - r / (2 max(w/2, r)))``; this returns the ``r`` for which that limit is the
+    measured outer edge ``band`` of the walking band (m) at the local road width ``w`` (m):
+    ``r = (w - sqrt(w^2 - 4 w b)) / 2`` when ``4 b <= w`` (then ``r <= w/2``), else ``r = 2 b``.
+    Both branches meet at ``b = w/4``. So cells inside the measured band are favoured by
+    position and cells beyond it are not, whatever the road width.
+    """
+    band = np.asarray(band, dtype=np.float64)
+    width = np.asarray(road_width, dtype=np.float64)
+    if not np.all(band > 0.0):
+        raise ValueError('the walking band must be positive')
+    narrow = 4.0 * band <= width
+    root = np.sqrt(np.maximum(width * width - 4.0 * width * band, 0.0))
+    return np.where(narrow, 0.5 * (width - root), 2.0 * band)
 
 
 def uniform_position_density(distance: np.ndarray, road_width: np.ndarray, radius: float) -> np.ndarray:
@@ -116,14 +140,22 @@ def path_feature_likelihoods(path: np.ndarray, epsilon: float, k: float) -> tupl
     return np.where(path, 1.0 - epsilon, epsilon), np.where(path, k, 1.0 - k)
 
 
-def crossing_position_densities(distance_sum: np.ndarray, road_width: np.ndarray, sigma: float,
-                                span: float) -> tuple[np.ndarray, np.ndarray]:
-    """Crossing position: class ``N(d1 + d2 - w; 0, sigma)``, non-class flat ``1 / span`` (m^-1)."""
-    if not (sigma > 0.0 and span > 0.0):
+def crossing_position_densities(distance_sum: np.ndarray, expected_sum: np.ndarray, sigma: float | np.ndarray,
+                                span: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Crossing position: class ``N(d1 + d2 - s; 0, sigma)``, non-class flat ``1 / span`` (m^-1).
+
+    ``expected_sum`` ``s`` is the distance sum expected on a crossing (the paper: the local road
+    width; :class:`~pedsem_ros.semantics.crossing.CrossingClassifier` takes the width less the
+    two objects' measured offsets inside the road). ``sigma`` and ``span`` (m) are scalars or
+    per-cell arrays.
+    """
+    sigma = np.asarray(sigma, dtype=np.float64)
+    span = np.asarray(span, dtype=np.float64)
+    if not (np.all(sigma > 0.0) and np.all(span > 0.0)):
         raise ValueError(f'sigma and span must be positive, got {sigma!r} and {span!r}')
-    excess = np.asarray(distance_sum, dtype=np.float64) - np.asarray(road_width, dtype=np.float64)
+    excess = np.asarray(distance_sum, dtype=np.float64) - np.asarray(expected_sum, dtype=np.float64)
     class_density = np.exp(-0.5 * (excess / sigma) ** 2) / (math.sqrt(2.0 * math.pi) * sigma)
-    return class_density, np.full_like(class_density, 1.0 / span)
+    return class_density, np.broadcast_to(1.0 / span, class_density.shape).copy()
 
 
 def naive_bayes_posterior(prior: float, class_likelihoods: list[np.ndarray],
@@ -234,6 +266,10 @@ class BoundaryCellClassifier:
         """``p(F_d | C)`` of the acute angle to the reference (rad)."""
         raise NotImplementedError
 
+    def position_radius(self, features: CellFeatures) -> float | np.ndarray:
+        """Radius of the boundary position model, m (scalar or per cell): ``radius`` here."""
+        return self.radius
+
     def posterior(self, features: CellFeatures) -> np.ndarray:
         """``p(C | F)`` per cell, NaN where the features are not valid."""
         k = features.path_k(self.k, self.epsilon)
@@ -241,10 +277,11 @@ class BoundaryCellClassifier:
         v_min, v_max = features.variance_range()
         dv_class, dv_other = direction_variance_densities(features.direction_variance, v_min, v_max)
         delta = features.angle(self.direction_reference)
+        radius = self.position_radius(features)
         posterior = naive_bayes_posterior(
             self.prior,
             [pp_class, self.direction_density(delta), dv_class,
-             boundary_position_density(features.boundary_distance, self.radius)],
+             boundary_position_density(features.boundary_distance, radius)],
             [pp_other, uniform_direction_density(delta), dv_other,
-             uniform_position_density(features.boundary_distance, features.road_width, self.radius)])
+             uniform_position_density(features.boundary_distance, features.road_width, radius)])
         return np.where(features.valid, posterior, np.nan)

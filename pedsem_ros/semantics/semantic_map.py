@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 
 from pedsem_ros.core.grid import GridMap, probability_to_occupancy, save_map_server
-from pedsem_ros.semantics.crossing import CrossingClassifier
+from pedsem_ros.semantics.crossing import CrossingClassifier, object_road_offsets
 from pedsem_ros.semantics.entrance_exit import EntranceExitClassifier, EntranceExitObject, cluster_entrance_exits
 from pedsem_ros.semantics.feature_models import CellFeatures
 from pedsem_ros.semantics.intensity import pedestrian_intensity
@@ -93,15 +93,15 @@ class SemanticConfig:
     cr_prior: float = 0.1
     cr_epsilon: float = 0.01
     cr_k: float = -1.0
-    cr_sigma: float = 1.0
-    cr_span: float = 20.0
+    cr_sigma: float = 0.0            # m; <= 0: from the EE objects' measured spreads
+    cr_span: float = 0.0             # m; <= 0: twice the local road width
     cr_beta: float = 1.0
     cr_min_fragment_cells: int = 0   # 0: no fragment removal
     # sidewalk
     sw_prior: float = 0.3
     sw_epsilon: float = 0.01
     sw_k: float = -1.0
-    sw_radius: float = 4.0
+    sw_radius: float = 0.0           # m; <= 0: from the measured walking band and the road width
     sw_beta: float = 1.0
     sw_min_fragment_cells: int = 0
     sw_direction_reference: str = 'link'
@@ -219,7 +219,9 @@ class SemanticMapper:
 
         cr = CrossingClassifier(cfg.cr_prior, cfg.cr_epsilon, cfg.cr_k, cfg.cr_sigma, cfg.cr_span)
         positions = np.array([o.position for o in objects]).reshape(-1, 2)
-        p_cr = cr.posterior(features, geometry, positions)
+        offsets = object_road_offsets(positions, geometry, road.road, road.boundary_distance)
+        spreads = np.array([0.5 * o.radius for o in objects])   # radius = 2 std along the major axis
+        p_cr = cr.posterior(features, geometry, positions, offsets, spreads)
         if positions.shape[0] < 2:
             notes.append(f'{positions.shape[0]} entrance/exit object(s): no crossing can be placed')
         crossing_raw = smooth_probability(p_cr, cfg.cr_beta, cfg.mrf_connectivity, valid, scale=cfg.mrf_scale).labels
@@ -228,6 +230,9 @@ class SemanticMapper:
 
         sw = SidewalkClassifier(cfg.sw_prior, cfg.sw_epsilon, cfg.sw_k, cfg.sw_radius, cfg.sw_direction_reference)
         p_sw = sw.posterior(features)
+        if cfg.sw_radius <= 0.0:
+            notes.append('sidewalk walking band ' + ('not measured (too few along-road path cells): a quarter of the '
+                                                     'road width' if sw.band_ is None else f'{sw.band_:.2f} m'))
         sidewalk_raw = smooth_probability(p_sw, cfg.sw_beta, cfg.mrf_connectivity, valid, scale=cfg.mrf_scale).labels
         sidewalk = remove_small_fragments(sidewalk_raw, cfg.sw_min_fragment_cells)
         lap('sidewalk')
