@@ -39,6 +39,10 @@ semantic_mapper_node:
     mrf_connectivity: 4
     # integer capacity units per energy unit of the min cut (precision 0.5/scale) [1.0 .. 100000000.0]
     mrf_scale: 1000000.0
+    # Gibbs sweeps estimating the path_probability marginals of the path MRF; 0: the per-cell Gaussian posterior [0 .. 100000]
+    path_marginal_sweeps: 100
+    # seed of the Gibbs sampler [0 .. 2147483647]
+    path_marginal_seed: 0
     # ---- entrance/exit naive Bayes and GMM objects (paper IV-B.2)
     # p(EE): class prior of entrance/exit [0.0001 .. 0.9999]
     ee_prior: 0.15

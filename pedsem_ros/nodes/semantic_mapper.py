@@ -104,6 +104,9 @@ _CORE_PARAMETERS = (
           validator=_connectivity),
     Param('mrf_scale', _D.mrf_scale, 'integer capacity units per energy unit of the min cut (precision 0.5/scale)',
           min=1.0, max=1e8),
+    Param('path_marginal_sweeps', _D.path_marginal_sweeps, 'Gibbs sweeps estimating the path_probability marginals '
+          'of the path MRF; 0: the per-cell Gaussian posterior', min=0, max=100000),
+    Param('path_marginal_seed', _D.path_marginal_seed, 'seed of the Gibbs sampler', min=0, max=2**31 - 1),
     Param('ee_prior', _D.ee_prior, 'p(EE): class prior of entrance/exit', min=1e-4, max=0.9999),
     Param('ee_epsilon', _D.ee_epsilon, 'epsilon: p(non-path | EE)', min=1e-6, max=0.5),
     Param('ee_k', _D.ee_k, 'k_ee = p(path | non-EE); <= 0: path area / road area', min=-1.0, max=0.9999),

@@ -17,7 +17,10 @@ Output layers (float32, NaN = unknown): ``p_path p_entrance_exit p_crossing p_si
 intensity`` (the lossless ``semantic/layers`` content) and the binary ``path entrance_exit
 crossing sidewalk`` (1 class, 0 not). Path is known on every cell (a cell no track crossed has
 intensity 0); the other layers are unknown where the activity model has not observed the cell.
-``p_path`` is the per-cell Gaussian posterior with equal priors, before smoothing.
+``p_path`` is the marginal ``p(path)`` of every cell under the path MRF's own distribution
+``p(x) ∝ exp(-E(x))`` (Gibbs sampling, :mod:`.marginals`), so that 0.5 is where the evidence and
+the smoothing balance; ``path_marginal_sweeps = 0`` publishes the per-cell Gaussian posterior with
+equal priors instead (the unsmoothed evidence).
 """
 from __future__ import annotations
 
@@ -36,6 +39,7 @@ from pedsem_ros.semantics.crossing import CrossingClassifier, object_road_offset
 from pedsem_ros.semantics.entrance_exit import EntranceExitClassifier, EntranceExitObject, cluster_entrance_exits
 from pedsem_ros.semantics.feature_models import CellFeatures
 from pedsem_ros.semantics.intensity import pedestrian_intensity
+from pedsem_ros.semantics.marginals import gibbs_marginals
 from pedsem_ros.semantics.mrf import (
     MinCutResult,
     TwoClassGaussian,
@@ -77,6 +81,8 @@ class SemanticConfig:
     path_beta: float = 1.0
     mrf_connectivity: int = 4
     mrf_scale: float = 1e6
+    path_marginal_sweeps: int = 100  # Gibbs sweeps for the p_path marginals; 0: per-cell posterior
+    path_marginal_seed: int = 0
     # entrance / exit
     ee_prior: float = 0.15
     ee_epsilon: float = 0.01
@@ -199,8 +205,13 @@ class SemanticMapper:
         unary0, unary1 = model.unaries(intensity.astype(np.float64))
         path_cut = minimise_binary_mrf(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, scale=cfg.mrf_scale)
         path = path_cut.labels
-        p_path = model.posterior(intensity.astype(np.float64))
         lap('path_mrf')
+        if cfg.path_marginal_sweeps > 0:
+            p_path = gibbs_marginals(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, init=path,
+                                     n_sweeps=cfg.path_marginal_sweeps, random_state=cfg.path_marginal_seed)
+        else:
+            p_path = model.posterior(intensity.astype(np.float64))
+        lap('path_marginals')
 
         features = CellFeatures.build(path, activity['direction_mean'], activity['direction_var'], observed,
                                       road.link_direction, road.boundary_distance, road.road_width, road.road,
