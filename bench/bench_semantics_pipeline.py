@@ -103,7 +103,7 @@ def main() -> None:
         f'{n} {int(np.nansum(result.grid[n]))}' for n in ('path', 'entrance_exit', 'crossing', 'sidewalk')))
 
     # Path MRF: exact cut with and without the reduction, and ICM, on the same unaries.
-    intensity = pedestrian_intensity(activity['track_count'], config.intensity_window, config.expected_count)
+    intensity = pedestrian_intensity(activity['track_count'], config.intensity_window, result.expected_count)
     observed = activity['observed'] > 0.5
     model = TwoClassGaussian(min_std=config.path_min_std).fit(intensity[observed].astype(np.float64))
     unary0, unary1 = model.unaries(intensity.astype(np.float64))

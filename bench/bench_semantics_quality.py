@@ -196,9 +196,10 @@ def main() -> None:
             if args.activity == 'axial':
                 train_tracks = oracle_moving(args.train, train_tracks)
             activity, _ = learn_activity(train_tracks, prior, args.activity)
-        from pedsem_ros.semantics.intensity import pedestrian_intensity
+        from pedsem_ros.semantics.intensity import expected_count_from_counts, pedestrian_intensity
         cfg = SemanticConfig()
-        intensity = pedestrian_intensity(activity['track_count'], cfg.intensity_window, cfg.expected_count)
+        expected = cfg.expected_count if cfg.expected_count > 0 else expected_count_from_counts(activity['track_count'])
+        intensity = pedestrian_intensity(activity['track_count'], cfg.intensity_window, expected or 1.0)
         truth_grid, _ = load_ground_truth(args.train)
         trained = fit_path_params(intensity, truth_grid['path'] > 0.5, cfg.path_min_std)
         print(f'path MRF parameters learned on {args.train}: non-path N({trained.mean_[0]:.4f}, {trained.std_[0]:.4f}), '

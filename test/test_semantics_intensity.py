@@ -57,3 +57,25 @@ def test_distinct_track_count_counts_each_track_once_per_cell():
     diagonal = distinct_track_count([np.array([[0.5, 0.5], [3.5, 3.5]])], g)
     assert all(diagonal[i, i] == 1 for i in range(4))
     assert distinct_track_count([], g).sum() == 0
+
+
+def test_expected_count_separates_stray_cells_from_walked_ways():
+    from pedsem_ros.semantics.intensity import expected_count_from_counts
+    from pedsem_ros.semantics.mrf import TwoClassGaussian
+
+    rng = np.random.default_rng(7)
+    stray = rng.choice([1.0, 1.0, 1.0, 2.0], size=3000)
+    walked = np.round(np.exp(rng.normal(np.log(25.0), 0.6, 1500)))
+    counts = np.concatenate([stray, walked, np.zeros(20000)]).reshape(-1, 100)
+    n_exp = expected_count_from_counts(counts)
+    assert 2.0 < n_exp < 10.0
+    # It is the equal-posterior point of the mixture fitted to the log counts.
+    values = np.log(counts[counts >= 1])
+    model = TwoClassGaussian(min_std=np.log(2.0) / np.sqrt(12.0)).fit(values)
+    assert model.posterior(np.array([np.log(n_exp)]), model.weight_)[0] == pytest.approx(0.5, abs=0.01)
+    # Twice the collection (every walked count doubled) moves it with the walked ways, not past them.
+    doubled = np.concatenate([stray, 2.0 * walked, np.zeros(20000)]).reshape(-1, 100)
+    assert n_exp < expected_count_from_counts(doubled) < 20.0
+    # Nothing to separate: no value.
+    assert expected_count_from_counts(np.ones((10, 10))) is None
+    assert expected_count_from_counts(np.zeros((10, 10))) is None

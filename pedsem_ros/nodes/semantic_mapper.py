@@ -90,7 +90,7 @@ _D = SemanticConfig()
 #: Parameters that configure the core, in the order of :class:`SemanticConfig`.
 _CORE_PARAMETERS = (
     Param('intensity_window', _D.intensity_window, 'l: side of the local window of the intensity, cells', min=1, max=1001),
-    Param('expected_count', _D.expected_count, 'N_exp: expected distinct-track count on a path cell', min=0.0, max=1e4),
+    Param('expected_count', _D.expected_count, 'N_exp: expected distinct-track count on a path cell; <= 0: from the map\'s counts', min=0.0, max=1e4),
     Param('path_params', _D.path_params, "path MRF class parameters: 'em' (EM on the observed cells) or 'fixed'",
           validator=_path_params),
     Param('path_mean', _D.path_mean, "fixed mean intensity of path cells (path_params 'fixed', or EM fallback)",

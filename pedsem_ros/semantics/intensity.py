@@ -7,6 +7,15 @@
 * ``I_global = 1 / (1 + exp(-(N - N_exp))) - 1 / (1 + exp(N_exp))``: a logistic in ``N`` that
   rises fastest around ``N_exp``, the expected count on a path, shifted so that ``N = 0`` gives 0.
 
+**Expected count from the data.** ``N_exp`` (the paper leaves it open) can be derived from the
+map itself (:func:`expected_count_from_counts`): the counts of the cells that any track crossed
+are, in log space, a mixture of stray cells (one or two tracks: jaywalkers, noisy tracks, the
+edges of walked bands) and walked ways (many tracks, over a wide range). A two-component
+Gaussian mixture is fitted by EM to ``log N`` (``N >= 1``) and ``N_exp`` is the count at which
+the two weighted components are equally probable: the count from which a cell is more likely on
+a walked way than stray. The standard deviations are floored at ``log(2) / sqrt(12)``, the
+quantisation of a log count at its finest step (1 to 2 tracks).
+
 ``N`` counts distinct tracks whose polyline passes through the cell (method notes): each track
 is rasterised once, so a slow or standing pedestrian does not inflate it. The activity learner
 publishes it as the ``track_count`` layer; :func:`distinct_track_count` computes it here too
@@ -14,6 +23,7 @@ publishes it as the ``track_count`` layer; :func:`distinct_track_count` computes
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 
 import numpy as np
@@ -23,7 +33,8 @@ from scipy.special import expit
 from pedsem_ros.activity.track_counts import polyline_counts
 from pedsem_ros.core.grid import GridGeometry
 
-__all__ = ['pedestrian_intensity', 'local_factor', 'global_factor', 'distinct_track_count']
+__all__ = ['pedestrian_intensity', 'local_factor', 'global_factor', 'distinct_track_count',
+           'expected_count_from_counts']
 
 
 def _window_size(window_cells: int) -> int:
@@ -68,3 +79,25 @@ def distinct_track_count(polylines: Iterable[np.ndarray], geometry: GridGeometry
     once, and a segment that only touches a cell corner does not count there.
     """
     return polyline_counts(polylines, geometry)
+
+
+def expected_count_from_counts(count: np.ndarray) -> float | None:
+    """``N_exp`` (tracks) from the distinct-track counts of a map (module docstring).
+
+    ``None`` when the counts cannot support a two-component fit (fewer than 4 crossed cells, a
+    single distinct count, or no separate upper component).
+    """
+    from pedsem_ros.semantics.mrf import TwoClassGaussian
+
+    count = np.nan_to_num(np.asarray(count, dtype=np.float64), nan=0.0)
+    values = np.log(count[count >= 1.0])
+    if values.size < 4 or np.ptp(values) <= 0.0:
+        return None
+    floor = math.log(2.0) / math.sqrt(12.0)
+    model = TwoClassGaussian(min_std=floor).fit(values)
+    low, high = float(model.mean_[0]), float(model.mean_[1])
+    if high - low < floor:
+        return None
+    grid = np.linspace(low, high, 2001)
+    posterior = model.posterior(grid, prior=min(max(model.weight_, 1e-6), 1.0 - 1e-6))
+    return float(np.exp(grid[int(np.argmin(np.abs(posterior - 0.5)))]))

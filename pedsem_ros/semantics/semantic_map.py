@@ -38,7 +38,7 @@ from pedsem_ros.core.grid import GridMap, probability_to_occupancy, save_map_ser
 from pedsem_ros.semantics.crossing import CrossingClassifier, object_road_offsets
 from pedsem_ros.semantics.entrance_exit import EntranceExitClassifier, EntranceExitObject, cluster_entrance_exits
 from pedsem_ros.semantics.feature_models import CellFeatures
-from pedsem_ros.semantics.intensity import pedestrian_intensity
+from pedsem_ros.semantics.intensity import expected_count_from_counts, pedestrian_intensity
 from pedsem_ros.semantics.marginals import gibbs_marginals
 from pedsem_ros.semantics.mrf import (
     MinCutResult,
@@ -70,7 +70,7 @@ class SemanticConfig:
 
     # pedestrian intensity
     intensity_window: int = 21
-    expected_count: float = 3.0
+    expected_count: float = 0.0      # tracks; <= 0: from the map's counts (expected_count_from_counts)
     # path MRF
     path_params: str = 'em'          # 'em' or 'fixed'
     path_mean: float = 0.6
@@ -136,6 +136,7 @@ class SemanticResult:
     ee_objects: list[EntranceExitObject]
     path_model: TwoClassGaussian
     path_mrf: MinCutResult
+    expected_count: float                      # N_exp used, tracks (given or derived)
     crossing_unfiltered: np.ndarray            # bool, MRF output before fragment removal
     sidewalk_unfiltered: np.ndarray
     timings: dict[str, float]                  # seconds per step
@@ -199,7 +200,15 @@ class SemanticMapper:
             clock = now
 
         observed = np.nan_to_num(activity['observed'], nan=0.0) > 0.5
-        intensity = pedestrian_intensity(activity['track_count'], cfg.intensity_window, cfg.expected_count)
+        expected = cfg.expected_count
+        if expected <= 0.0:
+            derived = expected_count_from_counts(activity['track_count'])
+            counts = np.nan_to_num(activity['track_count'])
+            expected = derived if derived is not None else max(float(np.median(counts[counts >= 1.0])) if
+                                                               np.any(counts >= 1.0) else 1.0, 1.0)
+            notes.append(f'expected count N_exp {expected:.2f} tracks from the map\'s counts'
+                         + ('' if derived is not None else ' (median: no two-component fit)'))
+        intensity = pedestrian_intensity(activity['track_count'], cfg.intensity_window, expected)
         lap('intensity')
         model = self.path_model(intensity.astype(np.float64), observed, notes)
         unary0, unary1 = model.unaries(intensity.astype(np.float64))
@@ -261,6 +270,7 @@ class SemanticMapper:
         grid['sidewalk'] = _binary_layer(sidewalk, valid)
         timings['total'] = float(sum(timings.values()))
         return SemanticResult(grid=grid, ee_objects=objects, path_model=model, path_mrf=path_cut,
+                              expected_count=float(expected),
                               crossing_unfiltered=crossing_raw, sidewalk_unfiltered=sidewalk_raw,
                               timings=timings, notes=notes)
 
