@@ -11,7 +11,7 @@ of a campus plaza with road and sidewalk polygons and 805 real pedestrian tracks
 2. Activity layers from the real tracks: the project's activity learner
    (``--activity learner``, default) or the axial stand-in (``--activity axial``).
 3. :class:`SemanticMapper` with the default configuration; ``--expected-count`` sets N_exp
-   (default 0: derived from the map's counts), ``--sweep 1 2 3`` also maps with each of those
+   (default: the configuration's; 0 derives it from the map's counts), ``--sweep 1 2 3`` also maps with each of those
    counts and prints how many crossing cells each gives (the layer's stability).
 4. Agreement: the sidewalk layer against the labelled sidewalk; the path layer against the
    labelled walkable surface (road + sidewalk) and against the road alone; plus the share of
@@ -90,7 +90,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--data', type=Path, default=DEFAULT_DATA)
     parser.add_argument('--resolution', type=float, default=0.5)
-    parser.add_argument('--expected-count', type=float, default=0.0, help='N_exp; 0: from the map\'s counts')
+    parser.add_argument('--expected-count', type=float, default=SemanticConfig.expected_count,
+                        help='N_exp; 0: from the map\'s counts')
     parser.add_argument('--sweep', type=float, nargs='*', default=[], help='N_exp values mapped for the stability figure')
     parser.add_argument('--activity', choices=('learner', 'axial'), default='learner')
     parser.add_argument('--out', type=Path, default=Path('bench/output/sdd'))

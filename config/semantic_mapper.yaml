@@ -19,7 +19,7 @@ semantic_mapper_node:
     # l: side of the local window of the intensity, cells [1 .. 1001]
     intensity_window: 21
     # N_exp: expected distinct-track count on a path cell; <= 0: from the map's counts (docs/semantics.md) [0.0 .. 10000.0]
-    expected_count: 0.0
+    expected_count: 3.0
     # ---- path MRF (paper IV-A.2)
     # path MRF class parameters: 'em' (EM on the observed cells) or 'fixed'
     path_params: 'em'

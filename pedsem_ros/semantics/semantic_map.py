@@ -70,7 +70,7 @@ class SemanticConfig:
 
     # pedestrian intensity
     intensity_window: int = 21
-    expected_count: float = 0.0      # tracks; <= 0: from the map's counts (expected_count_from_counts)
+    expected_count: float = 3.0      # tracks; <= 0: from the map's counts (expected_count_from_counts)
     # path MRF
     path_params: str = 'em'          # 'em' or 'fixed'
     path_mean: float = 0.6
