@@ -94,6 +94,32 @@ def learn_activity(tracks: list[Track], prior: RoadPrior, source: str) -> tuple[
     return grid, time.perf_counter() - start
 
 
+def dataset_exposure(dataset: Path, geometry) -> np.ndarray:
+    """Seconds each cell was in the scanner's view: the world's vehicle route driven for the run's
+    duration from its start time with its seed, the scanner offset, range and field of view of
+    ``ground_truth/generator.yaml``. The simulator draws the vehicle's random stops from its own
+    stream, so this is the same route and time in view, not the identical pose sequence."""
+    import math
+
+    import yaml
+
+    from pedsem_ros.semantics.exposure import sensor_exposure
+    from pedsem_ros.sim.vehicle import simulate_vehicle
+    from pedsem_ros.sim.world import load_world
+
+    paths = dataset_paths(dataset)
+    generator = yaml.safe_load((paths.ground_truth / 'generator.yaml').read_text())
+    params = generator['params']
+    world = load_world(paths.world)
+    drive = simulate_vehicle(world, float(generator['start_time']), float(generator['duration_s']),
+                             int(generator['seed']), rate_hz=float(params['rate_hz']))
+    sensor_x = float(params.get('sensor_x', 0.0))
+    x = drive.x + sensor_x * np.cos(drive.yaw)
+    y = drive.y + sensor_x * np.sin(drive.yaw)
+    return sensor_exposure(drive.t, x, y, drive.yaw, geometry, float(params['sensor_range']),
+                           math.radians(float(params['fov_deg'])), float(params.get('min_range', 0.0)))
+
+
 def _line(label: str, figures: dict) -> str:
     def f(value):
         return '  nan' if value is None or (isinstance(value, float) and np.isnan(value)) else f'{value:5.3f}'
@@ -102,9 +128,9 @@ def _line(label: str, figures: dict) -> str:
 
 
 def evaluate(dataset: Path, activity: GridMap, prior: RoadPrior, config: SemanticConfig, fragment_cells: int,
-             out_dir: Path | None, tracks: list[Track], label: str) -> dict:
+             out_dir: Path | None, tracks: list[Track], label: str, exposure: np.ndarray | None = None) -> dict:
     truth = load_dataset_truth(dataset, prior.geometry)
-    result = SemanticMapper(config).run(activity, prior)
+    result = SemanticMapper(config).run(activity, prior, exposure)
     figures = {'config': label, 'timings_s': result.timings, 'notes': result.notes,
                'path_model': {'mean': result.path_model.mean_.tolist(), 'std': result.path_model.std_.tolist()},
                'n_ee_objects': len(result.ee_objects)}
@@ -171,6 +197,8 @@ def main() -> None:
     parser.add_argument('--activity', choices=('learner', 'axial'), default='learner')
     parser.add_argument('--activity-npz', type=Path, nargs='*', help='precomputed activity grids, one per dataset')
     parser.add_argument('--train-activity-npz', type=Path, help='precomputed activity grid of --train')
+    parser.add_argument('--exposure', action='store_true',
+                        help='also map with the sensor exposure of the vehicle route (label em_exposure)')
     parser.add_argument('--fragment-cells', type=int, default=12, help='fragment size removed in the filtered figures')
     parser.add_argument('--out', type=Path, default=Path('bench/output/semantics'))
     args = parser.parse_args()
@@ -219,9 +247,13 @@ def main() -> None:
                                              path_std=float(trained.std_[1]), nonpath_mean=float(trained.mean_[0]),
                                              nonpath_std=float(trained.std_[0]))
         results = {}
+        exposures = {label: None for label in runs}
+        if args.exposure:
+            runs['em_exposure'] = SemanticConfig()
+            exposures['em_exposure'] = dataset_exposure(dataset, g)
         for label, config in runs.items():
             figures = evaluate(dataset, activity, prior, config, args.fragment_cells, args.out / dataset.name,
-                               tracks, label)
+                               tracks, label, exposures[label])
             report(dataset.name, figures)
             results[label] = figures
         everything[str(dataset)] = {'tracks': len(tracks), 'activity': args.activity, 'activity_s': seconds,

@@ -15,8 +15,11 @@ the layers of docs/interfaces.md, "Activity layers") and the road prior
 
 Output layers (float32, NaN = unknown): ``p_path p_entrance_exit p_crossing p_sidewalk
 intensity`` (the lossless ``semantic/layers`` content) and the binary ``path entrance_exit
-crossing sidewalk`` (1 class, 0 not). Path is known on every cell (a cell no track crossed has
-intensity 0); the other layers are unknown where the activity model has not observed the cell.
+crossing sidewalk`` (1 class, 0 not). Without an exposure grid path is known on every cell (a
+cell no track crossed has intensity 0); with one (``run(..., exposure=...)``, :mod:`.exposure`)
+the count is normalised by how long each cell was in view and the cells seen too briefly are
+unknown in every layer. The other layers are unknown where the activity model has not observed
+the cell.
 ``p_path`` is the marginal ``p(path)`` of every cell under the path MRF's own distribution
 ``p(x) ∝ exp(-E(x))`` (Gibbs sampling, :mod:`.marginals`), so that 0.5 is where the evidence and
 the smoothing balance; ``path_marginal_sweeps = 0`` publishes the per-cell Gaussian posterior with
@@ -37,6 +40,7 @@ import yaml
 from pedsem_ros.core.grid import GridMap, probability_to_occupancy, save_map_server
 from pedsem_ros.semantics.crossing import CrossingClassifier, object_road_offsets
 from pedsem_ros.semantics.entrance_exit import EntranceExitClassifier, EntranceExitObject, cluster_entrance_exits
+from pedsem_ros.semantics.exposure import ExposureError, exposure_normalised_count
 from pedsem_ros.semantics.feature_models import CellFeatures
 from pedsem_ros.semantics.intensity import expected_count_from_counts, pedestrian_intensity
 from pedsem_ros.semantics.marginals import gibbs_marginals
@@ -184,10 +188,19 @@ class SemanticMapper:
                 notes.append('too few observed cells for EM; using the fixed path parameters')
         return model.set_params((cfg.nonpath_mean, cfg.path_mean), (cfg.nonpath_std, cfg.path_std))
 
-    def run(self, activity: GridMap, road: RoadPrior) -> SemanticResult:
-        """Compute every semantic layer; see the module docstring for the steps."""
+    def run(self, activity: GridMap, road: RoadPrior, exposure: np.ndarray | None = None) -> SemanticResult:
+        """Compute every semantic layer; see the module docstring for the steps.
+
+        ``exposure``: optional ``(height, width)`` seconds each cell was in view of the vehicle's
+        sensors (:func:`~.exposure.sensor_exposure`). With it the count is normalised to a
+        reference exposure and cells seen too briefly to judge are unknown in every layer
+        (:func:`~.exposure.exposure_normalised_count`); ``None``: every cell is known for path.
+        """
         cfg = self.config
         self.check_inputs(activity, road)
+        if exposure is not None and np.shape(exposure) != activity.geometry.shape:
+            raise SemanticInputError(f'exposure grid has shape {np.shape(exposure)}, the map is '
+                                     f'{activity.geometry.shape} (rows, cols)')
         geometry = activity.geometry
         timings: dict[str, float] = {}
         notes: list[str] = []
@@ -208,18 +221,30 @@ class SemanticMapper:
                                                                np.any(counts >= 1.0) else 1.0, 1.0)
             notes.append(f'expected count N_exp {expected:.2f} tracks from the map\'s counts'
                          + ('' if derived is not None else ' (median: no two-component fit)'))
-        intensity = pedestrian_intensity(activity['track_count'], cfg.intensity_window, expected)
+        count = activity['track_count']
+        known = np.ones(geometry.shape, dtype=bool)
+        if exposure is not None:
+            try:
+                count, known, reference = exposure_normalised_count(count, exposure, expected)
+            except ExposureError as error:
+                raise SemanticInputError(str(error)) from error
+            notes.append(f'exposure: reference {reference:.1f} s, {np.count_nonzero(~known)} of {known.size} cells '
+                         'seen too briefly to judge (unknown)')
+            observed = observed & known
+        intensity = pedestrian_intensity(count, cfg.intensity_window, expected)
         lap('intensity')
         model = self.path_model(intensity.astype(np.float64), observed, notes)
         unary0, unary1 = model.unaries(intensity.astype(np.float64))
-        path_cut = minimise_binary_mrf(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, scale=cfg.mrf_scale)
+        field = None if exposure is None else known
+        path_cut = minimise_binary_mrf(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, mask=field,
+                                       scale=cfg.mrf_scale)
         path = path_cut.labels
         lap('path_mrf')
         if cfg.path_marginal_sweeps > 0:
-            p_path = gibbs_marginals(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, init=path,
+            p_path = gibbs_marginals(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, mask=field, init=path,
                                      n_sweeps=cfg.path_marginal_sweeps, random_state=cfg.path_marginal_seed)
         else:
-            p_path = model.posterior(intensity.astype(np.float64))
+            p_path = np.where(known, model.posterior(intensity.astype(np.float64)), np.nan)
         lap('path_marginals')
 
         features = CellFeatures.build(path, activity['direction_mean'], activity['direction_var'], observed,
@@ -262,9 +287,8 @@ class SemanticMapper:
         grid['p_entrance_exit'] = p_ee
         grid['p_crossing'] = p_cr
         grid['p_sidewalk'] = p_sw
-        grid['intensity'] = intensity
-        everywhere = np.ones(geometry.shape, dtype=bool)
-        grid['path'] = _binary_layer(path, everywhere)
+        grid['intensity'] = np.where(known, intensity, np.float32(np.nan)).astype(np.float32)
+        grid['path'] = _binary_layer(path, known)
         grid['entrance_exit'] = _binary_layer(ee_cells, valid)
         grid['crossing'] = _binary_layer(crossing, valid)
         grid['sidewalk'] = _binary_layer(sidewalk, valid)
