@@ -32,6 +32,7 @@ from ..core.geometry import Pose2D, Transform3D
 from .body import PeopleState, skeleton
 from .raycast import Scene, sensor_pose_in_map
 from .world import World
+from .world_truth import strip_mask
 
 __all__ = ['CameraConfig', 'Camera', 'ground_texture', 'hog_people_detector']
 
@@ -108,7 +109,7 @@ def ground_texture(world: World, resolution: float = 0.2, seed: int = 0) -> tupl
     tile = (np.floor(X / 0.6) + np.floor(Y / 0.6)) % 2
     paving = np.where(tile[..., None] > 0, np.float32([150, 160, 172]), np.float32([140, 150, 160]))
     for f in world.footpaths.values():
-        mask = world._strip_mask(g, f.route, f.width / 2.0) & ~road
+        mask = strip_mask(g, f.route, f.width / 2.0) & ~road
         img[mask] = paving[mask]
     for c in world.crossings.values():
         lo = c.centre - c.half_span - c.width

@@ -20,269 +20,45 @@ No ROS imports here.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
 
 from ..core.grid import OCC_FREE, OCC_OCCUPIED, GridGeometry, GridMap, save_map_server
+from . import world_truth
 from .geom2d import DensePolyline, point_segment_distance, points_in_polygon, polygon_edges, resample_polyline
+from .world_schema import (
+    CLUTTER_COLOURS,
+    CLUTTER_DEFAULTS,
+    Building,
+    ClutterItem,
+    Crossing,
+    EntranceExit,
+    Footpath,
+    Road,
+    VehicleRoute,
+    Walkway,
+    WorldError,
+    centreline,
+    check_keys,
+    number,
+    points_arg,
+    unique_id,
+)
+from .world_truth import GROUND_TRUTH_LAYERS
 
 __all__ = [
     'WorldError', 'Road', 'Walkway', 'Crossing', 'Building', 'Footpath', 'ClutterItem', 'VehicleRoute',
     'EntranceExit', 'World', 'load_world', 'world_path', 'list_worlds', 'GROUND_TRUTH_LAYERS',
     'CLUTTER_DEFAULTS',
 ]
-
-#: Layer names of :meth:`World.ground_truth_layers`, in file order.
-GROUND_TRUTH_LAYERS = ('road', 'path', 'entrance_exit', 'crossing', 'sidewalk')
-
-#: Default dimensions of each clutter kind (m). Round kinds have ``radius``; boxes ``length``/``width``.
-CLUTTER_DEFAULTS: dict[str, dict[str, float]] = {
-    'pole': {'radius': 0.06, 'height': 4.0},
-    'bollard': {'radius': 0.10, 'height': 0.9},
-    'tree': {'radius': 0.18, 'height': 7.0, 'canopy_radius': 2.2, 'canopy_base': 2.4},
-    'bin': {'radius': 0.30, 'height': 1.0},
-    'bench': {'length': 1.8, 'width': 0.5, 'height': 0.8, 'yaw': 0.0},
-    'hedge': {'length': 4.0, 'width': 0.8, 'height': 1.1, 'yaw': 0.0},
-    'parked_vehicle': {'length': 4.4, 'width': 1.8, 'height': 1.5, 'yaw': 0.0},
-}
-_ROUND_KINDS = ('pole', 'bollard', 'tree', 'bin')
-
-_CLUTTER_COLOURS = {  # BGR for the camera
-    'pole': (90, 90, 95), 'bollard': (60, 140, 200), 'tree': (40, 70, 100), 'bin': (40, 110, 40),
-    'bench': (50, 90, 140), 'hedge': (40, 110, 50), 'parked_vehicle': (160, 60, 40),
-}
-
-
-class WorldError(ValueError):
-    """A world description is malformed or inconsistent (the message names the item and the rule)."""
-
-
-# ---- world items ---------------------------------------------------------------------------------
-@dataclasses.dataclass(frozen=True, eq=False)
-class Road:
-    """A road link: centreline through control points (m, map) and a constant width (m)."""
-
-    id: str
-    width: float
-    control_points: np.ndarray
-    interpolation: str
-    curve: DensePolyline
-
-    @property
-    def length(self) -> float:
-        return self.curve.length
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class Walkway:
-    """A strip alongside a road where pedestrians walk (a walking margin inside it, or a sidewalk).
-
-    ``line`` is the walking line (dense, m, map); the strip is every point within ``width / 2``.
-    """
-
-    id: str
-    road: str
-    side: str
-    station_from: float
-    station_to: float
-    offset: float
-    width: float
-    line: np.ndarray
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class Crossing:
-    """A pedestrian crossing spanning a road at ``station`` (m along the centreline)."""
-
-    id: str
-    road: str
-    station: float
-    width: float
-    centre: np.ndarray
-    along: np.ndarray    # unit vector along the road
-    across: np.ndarray   # unit vector across the road (left normal)
-    half_span: float     # half the road width, m
-    ends: np.ndarray     # (2, 2): the right end and the left end, on the road boundary
-
-    @property
-    def line(self) -> np.ndarray:
-        """The walking line from one end to the other (dense, m)."""
-        return resample_polyline(self.ends, 0.5)
-
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """Boolean ``(n,)``: points inside the crossing's rectangle."""
-        rel = np.asarray(points, dtype=np.float64).reshape(-1, 2) - self.centre
-        return ((np.abs(rel @ self.along) <= self.width / 2.0)
-                & (np.abs(rel @ self.across) <= self.half_span))
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class Building:
-    """A building footprint polygon (m, map) of a given height (m)."""
-
-    id: str
-    polygon: np.ndarray
-    height: float
-    color: tuple[int, int, int]
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class Footpath:
-    """A footpath from a building door (or a gate) to the road.
-
-    ``route`` is the footpath followed by the connector to the nearest walking line; ``entrance``
-    is where it crosses the road boundary (``None`` if it joins a walkway outside the road).
-    """
-
-    id: str
-    building: str | None
-    points: np.ndarray
-    width: float
-    weight: float
-    route: np.ndarray
-    entrance: np.ndarray | None
-
-
-@dataclasses.dataclass(frozen=True)
-class ClutterItem:
-    """A static object beside the road (kinds in :data:`CLUTTER_DEFAULTS`), m and rad in map."""
-
-    kind: str
-    x: float
-    y: float
-    height: float
-    radius: float = 0.0
-    length: float = 0.0
-    width: float = 0.0
-    yaw: float = 0.0
-    canopy_radius: float = 0.0
-    canopy_base: float = 0.0
-
-    @property
-    def is_round(self) -> bool:
-        return self.kind in _ROUND_KINDS
-
-    @property
-    def footprint_radius(self) -> float:
-        """Radius of a circle that holds the footprint at ground level, m."""
-        return self.radius if self.is_round else 0.5 * math.hypot(self.length, self.width)
-
-    def outline(self) -> np.ndarray:
-        """Points on the footprint's outline (m, map), for clearance checks."""
-        if self.is_round:
-            a = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
-            return np.column_stack([self.x + self.radius * np.cos(a), self.y + self.radius * np.sin(a)])
-        corners = self.box_corners()
-        edges = zip(corners, np.roll(corners, -1, axis=0))
-        return np.vstack([resample_polyline(np.vstack([p, q]), 0.25) for p, q in edges])
-
-    def box_corners(self) -> np.ndarray:
-        """Footprint corners ``(4, 2)`` of a box item, counter-clockwise."""
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        hl, hw = self.length / 2.0, self.width / 2.0
-        local = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
-        return local @ np.array([[c, s], [-s, c]]) + np.array([self.x, self.y])
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class VehicleRoute:
-    """The vehicle's route: waypoints on road centrelines (m, map), driven in order (a loop if closed)."""
-
-    waypoints: np.ndarray
-    closed: bool
-    lane_offset: float
-    turn_radius: float
-    cruise_speed: float
-    turn_speed: float
-    stops: tuple[tuple[np.ndarray, float], ...]
-
-
-@dataclasses.dataclass(frozen=True)
-class EntranceExit:
-    """A ground-truth entrance/exit point on the road boundary (m, map)."""
-
-    id: str
-    x: float
-    y: float
-    source: str
-    area: str | None
-
-    def as_dict(self) -> dict[str, Any]:
-        return {'id': self.id, 'x': round(float(self.x), 4), 'y': round(float(self.y), 4),
-                'source': self.source, 'area': self.area}
-
-
-# ---- YAML parsing helpers ----------------------------------------------------------------------------
-def _check_keys(item: Mapping[str, Any], where: str, required: Sequence[str], optional: Sequence[str]) -> None:
-    if not isinstance(item, Mapping):
-        raise WorldError(f'{where}: expected a mapping, got {type(item).__name__}')
-    missing = [k for k in required if k not in item]
-    if missing:
-        raise WorldError(f'{where}: missing key(s) {missing}')
-    unknown = sorted(set(item) - set(required) - set(optional))
-    if unknown:
-        raise WorldError(f'{where}: unknown key(s) {unknown}; allowed: {sorted(set(required) | set(optional))}')
-
-
-def _number(value: Any, where: str, minimum: float | None = None, maximum: float | None = None,
-            strict_min: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise WorldError(f'{where}: expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise WorldError(f'{where}: must be finite, got {value}')
-    if minimum is not None and (value < minimum or (strict_min and value <= minimum)):
-        raise WorldError(f'{where}: must be {">" if strict_min else ">="} {minimum}, got {value}')
-    if maximum is not None and value > maximum:
-        raise WorldError(f'{where}: must be <= {maximum}, got {value}')
-    return value
-
-
-def _points(value: Any, where: str, min_points: int = 1) -> np.ndarray:
-    try:
-        pts = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise WorldError(f'{where}: expected a list of [x, y] points: {err}') from err
-    if pts.ndim == 1 and pts.size == 2 and min_points == 1:
-        pts = pts.reshape(1, 2)
-    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < min_points:
-        raise WorldError(f'{where}: expected at least {min_points} [x, y] point(s), got {value!r}')
-    if not np.all(np.isfinite(pts)):
-        raise WorldError(f'{where}: points must be finite')
-    return pts
-
-
-def _unique_id(item: Mapping[str, Any], where: str, seen: set[str]) -> str:
-    ident = item.get('id')
-    if not isinstance(ident, str) or not ident:
-        raise WorldError(f'{where}: id must be a non-empty string, got {ident!r}')
-    if ident in seen:
-        raise WorldError(f'{where}: duplicate id {ident!r}')
-    seen.add(ident)
-    return ident
-
-
-def _centreline(points: np.ndarray, interpolation: str) -> np.ndarray:
-    """Dense centreline through control points: straight pieces or an interpolating cubic spline."""
-    if interpolation == 'linear' or len(points) == 2:
-        return resample_polyline(points, 0.05)
-    steps = np.hypot(*np.diff(points, axis=0).T)
-    if np.any(steps <= 1e-6):
-        raise WorldError('road control points must be distinct')
-    u = np.concatenate([[0.0], np.cumsum(steps)])
-    spline = CubicSpline(u, points, bc_type='natural')
-    dense = spline(np.linspace(0.0, u[-1], max(2, int(u[-1] / 0.05) + 1)))
-    return resample_polyline(dense, 0.05)
 
 
 # ---- the world -------------------------------------------------------------------------------------
@@ -312,13 +88,13 @@ class World:
         return cls(spec, source)
 
     def _parse(self, spec: Mapping[str, Any]) -> None:
-        _check_keys(spec, 'world', ['name', 'bounds', 'roads'],
+        check_keys(spec, 'world', ['name', 'bounds', 'roads'],
                     ['frame_id', 'resolution', 'traffic_side', 'ground_truth', 'areas', 'walkways',
                      'crossings', 'buildings', 'footpaths', 'clutter', 'vehicle', 'pedestrians', 'description'])
         self.name = str(spec['name'])
         self.description = str(spec.get('description', ''))
         self.frame_id = str(spec.get('frame_id', 'map'))
-        self.resolution = _number(spec.get('resolution', 0.5), 'world.resolution', 0.01, 10.0)
+        self.resolution = number(spec.get('resolution', 0.5), 'world.resolution', 0.01, 10.0)
         bounds = np.asarray(spec['bounds'], dtype=np.float64).reshape(-1)
         if bounds.size != 4 or not np.all(np.isfinite(bounds)) or bounds[2] <= bounds[0] or bounds[3] <= bounds[1]:
             raise WorldError(f'world.bounds must be [x_min, y_min, x_max, y_max] with max > min, got {spec["bounds"]!r}')
@@ -327,10 +103,10 @@ class World:
         if self.traffic_side not in ('left', 'right'):
             raise WorldError(f"world.traffic_side must be 'left' or 'right', got {self.traffic_side!r}")
         gt = spec.get('ground_truth') or {}
-        _check_keys(gt, 'world.ground_truth', [], ['region_margin', 'entrance_radius', 'entrance_merge_radius'])
-        self.region_margin = _number(gt.get('region_margin', 3.0), 'ground_truth.region_margin', 0.0)
-        self.entrance_radius = _number(gt.get('entrance_radius', 1.5), 'ground_truth.entrance_radius', 0.0, strict_min=True)
-        self.entrance_merge_radius = _number(gt.get('entrance_merge_radius', 2.0), 'ground_truth.entrance_merge_radius', 0.0)
+        check_keys(gt, 'world.ground_truth', [], ['region_margin', 'entrance_radius', 'entrance_merge_radius'])
+        self.region_margin = number(gt.get('region_margin', 3.0), 'ground_truth.region_margin', 0.0)
+        self.entrance_radius = number(gt.get('entrance_radius', 1.5), 'ground_truth.entrance_radius', 0.0, strict_min=True)
+        self.entrance_merge_radius = number(gt.get('entrance_merge_radius', 2.0), 'ground_truth.entrance_merge_radius', 0.0)
 
         self.areas: dict[str, tuple[float, float, float, float]] = {}
         for name, box in (spec.get('areas') or {}).items():
@@ -345,30 +121,30 @@ class World:
             raise WorldError('world.roads must be a non-empty list')
         for i, item in enumerate(spec['roads']):
             where = f'roads[{i}]'
-            _check_keys(item, where, ['id', 'width', 'points'], ['interpolation'])
-            rid = _unique_id(item, where, ids)
-            width = _number(item['width'], f'{where}.width', 1.0, 50.0)
-            pts = _points(item['points'], f'{where}.points', 2)
+            check_keys(item, where, ['id', 'width', 'points'], ['interpolation'])
+            rid = unique_id(item, where, ids)
+            width = number(item['width'], f'{where}.width', 1.0, 50.0)
+            pts = points_arg(item['points'], f'{where}.points', 2)
             interp = str(item.get('interpolation', 'cubic'))
             if interp not in ('cubic', 'linear'):
                 raise WorldError(f"{where}.interpolation must be 'cubic' or 'linear', got {interp!r}")
-            self.roads[rid] = Road(rid, width, pts, interp, DensePolyline(_centreline(pts, interp), 0.05))
+            self.roads[rid] = Road(rid, width, pts, interp, DensePolyline(centreline(pts, interp), 0.05))
 
         self.walkways: dict[str, Walkway] = {}
         for i, item in enumerate(spec.get('walkways') or []):
             where = f'walkways[{i}]'
-            _check_keys(item, where, ['id', 'road', 'side'], ['from', 'to', 'offset', 'width'])
-            wid = _unique_id(item, where, ids)
+            check_keys(item, where, ['id', 'road', 'side'], ['from', 'to', 'offset', 'width'])
+            wid = unique_id(item, where, ids)
             road = self._road(item['road'], where)
             side = str(item['side'])
             if side not in ('left', 'right'):
                 raise WorldError(f"{where}.side must be 'left' or 'right', got {side!r}")
-            s0 = _number(item.get('from', 0.0), f'{where}.from', 0.0, road.length)
-            s1 = _number(item.get('to', road.length), f'{where}.to', 0.0, road.length)
+            s0 = number(item.get('from', 0.0), f'{where}.from', 0.0, road.length)
+            s1 = number(item.get('to', road.length), f'{where}.to', 0.0, road.length)
             if s1 - s0 < 1.0:
                 raise WorldError(f'{where}: to ({s1}) must exceed from ({s0}) by at least 1 m')
-            width = _number(item.get('width', 1.4), f'{where}.width', 0.5, 10.0)
-            offset = _number(item.get('offset', 0.8), f'{where}.offset', -20.0, road.width / 2.0)
+            width = number(item.get('width', 1.4), f'{where}.width', 0.5, 10.0)
+            offset = number(item.get('offset', 0.8), f'{where}.offset', -20.0, road.width / 2.0)
             lateral = (road.width / 2.0 - offset) * (1.0 if side == 'left' else -1.0)
             st = np.linspace(s0, s1, max(2, int(math.ceil((s1 - s0) / 0.25)) + 1))
             p, _, n = road.curve.at(st)
@@ -377,11 +153,11 @@ class World:
         self.crossings: dict[str, Crossing] = {}
         for i, item in enumerate(spec.get('crossings') or []):
             where = f'crossings[{i}]'
-            _check_keys(item, where, ['id', 'road', 'at'], ['width'])
-            cid = _unique_id(item, where, ids)
+            check_keys(item, where, ['id', 'road', 'at'], ['width'])
+            cid = unique_id(item, where, ids)
             road = self._road(item['road'], where)
-            station = _number(item['at'], f'{where}.at', 0.0, road.length)
-            width = _number(item.get('width', 4.0), f'{where}.width', 1.0, 20.0)
+            station = number(item['at'], f'{where}.at', 0.0, road.length)
+            width = number(item.get('width', 4.0), f'{where}.width', 1.0, 20.0)
             p, t, n = road.curve.at(station)
             half = road.width / 2.0
             ends = np.vstack([p[0] - half * n[0], p[0] + half * n[0]])
@@ -390,15 +166,15 @@ class World:
         self.buildings: dict[str, Building] = {}
         for i, item in enumerate(spec.get('buildings') or []):
             where = f'buildings[{i}]'
-            _check_keys(item, where, ['id', 'polygon'], ['height', 'color'])
-            bid = _unique_id(item, where, ids)
-            poly = _points(item['polygon'], f'{where}.polygon', 3)
+            check_keys(item, where, ['id', 'polygon'], ['height', 'color'])
+            bid = unique_id(item, where, ids)
+            poly = points_arg(item['polygon'], f'{where}.polygon', 3)
             area2 = np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
             if abs(area2) < 1e-6:
                 raise WorldError(f'{where}: polygon has zero area')
             if area2 < 0:
                 poly = poly[::-1].copy()  # counter-clockwise
-            height = _number(item.get('height', 10.0), f'{where}.height', 0.5, 200.0)
+            height = number(item.get('height', 10.0), f'{where}.height', 0.5, 200.0)
             tint = zlib.crc32(bid.encode())
             color = item.get('color', [140 + tint % 60, 140 + (tint >> 8) % 50, 150 + (tint >> 16) % 40])
             if not (isinstance(color, (list, tuple)) and len(color) == 3):
@@ -408,14 +184,14 @@ class World:
         self._footpath_specs = []
         for i, item in enumerate(spec.get('footpaths') or []):
             where = f'footpaths[{i}]'
-            _check_keys(item, where, ['id', 'from', 'points'], ['width', 'weight'])
-            fid = _unique_id(item, where, ids)
+            check_keys(item, where, ['id', 'from', 'points'], ['width', 'weight'])
+            fid = unique_id(item, where, ids)
             origin = str(item['from'])
             if origin != 'gate' and origin not in self.buildings:
                 raise WorldError(f"{where}.from must be a building id or 'gate', got {origin!r}")
-            pts = _points(item['points'], f'{where}.points', 2)
-            width = _number(item.get('width', 2.0), f'{where}.width', 0.5, 10.0)
-            weight = _number(item.get('weight', 1.0), f'{where}.weight', 0.0)
+            pts = points_arg(item['points'], f'{where}.points', 2)
+            width = number(item.get('width', 2.0), f'{where}.width', 0.5, 10.0)
+            weight = number(item.get('weight', 1.0), f'{where}.weight', 0.0)
             self._footpath_specs.append((where, fid, None if origin == 'gate' else origin, pts, width, weight))
 
         self.clutter: list[ClutterItem] = []
@@ -458,20 +234,20 @@ class World:
         if kind not in CLUTTER_DEFAULTS:
             raise WorldError(f'{where}: unknown clutter kind {kind!r}; kinds are {sorted(CLUTTER_DEFAULTS)}')
         dims = dict(CLUTTER_DEFAULTS[kind])
-        _check_keys(item, where, ['kind'], ['at', 'from', 'to', 'spacing', *dims])
+        check_keys(item, where, ['kind'], ['at', 'from', 'to', 'spacing', *dims])
         for key in dims:
             if key in item:
-                dims[key] = _number(item[key], f'{where}.{key}', None if key == 'yaw' else 0.0)
+                dims[key] = number(item[key], f'{where}.{key}', None if key == 'yaw' else 0.0)
         if 'at' in item:
             if any(k in item for k in ('from', 'to', 'spacing')):
                 raise WorldError(f'{where}: give either at or from/to/spacing')
-            positions = _points(item['at'], f'{where}.at', 1)
+            positions = points_arg(item['at'], f'{where}.at', 1)
         else:
             if not all(k in item for k in ('from', 'to', 'spacing')):
                 raise WorldError(f'{where}: needs at, or from, to and spacing (a row)')
-            a = _points(item['from'], f'{where}.from', 1)[0]
-            b = _points(item['to'], f'{where}.to', 1)[0]
-            spacing = _number(item['spacing'], f'{where}.spacing', 0.1, strict_min=True)
+            a = points_arg(item['from'], f'{where}.from', 1)[0]
+            b = points_arg(item['to'], f'{where}.to', 1)[0]
+            spacing = number(item['spacing'], f'{where}.spacing', 0.1, strict_min=True)
             length = math.hypot(*(b - a))
             n = int(math.floor(length / spacing + 1e-9)) + 1
             direction = (b - a) / length if length > 0.0 else np.zeros(2)
@@ -489,19 +265,19 @@ class World:
         if item is None:
             return None
         where = 'vehicle'
-        _check_keys(item, where, ['route'], ['closed', 'lane_offset', 'turn_radius', 'cruise_speed',
+        check_keys(item, where, ['route'], ['closed', 'lane_offset', 'turn_radius', 'cruise_speed',
                                              'turn_speed', 'stops'])
-        wps = _points(item['route'], f'{where}.route', 2)
+        wps = points_arg(item['route'], f'{where}.route', 2)
         stops = []
         for i, stop in enumerate(item.get('stops') or []):
-            _check_keys(stop, f'{where}.stops[{i}]', ['at'], ['duration'])
-            stops.append((_points(stop['at'], f'{where}.stops[{i}].at', 1)[0],
-                          _number(stop.get('duration', 4.0), f'{where}.stops[{i}].duration', 0.0)))
-        cruise = _number(item.get('cruise_speed', 4.5), f'{where}.cruise_speed', 0.5, 20.0)
-        turn = _number(item.get('turn_speed', 2.2), f'{where}.turn_speed', 0.3, cruise)
+            check_keys(stop, f'{where}.stops[{i}]', ['at'], ['duration'])
+            stops.append((points_arg(stop['at'], f'{where}.stops[{i}].at', 1)[0],
+                          number(stop.get('duration', 4.0), f'{where}.stops[{i}].duration', 0.0)))
+        cruise = number(item.get('cruise_speed', 4.5), f'{where}.cruise_speed', 0.5, 20.0)
+        turn = number(item.get('turn_speed', 2.2), f'{where}.turn_speed', 0.3, cruise)
         return VehicleRoute(wps, bool(item.get('closed', True)),
-                            _number(item.get('lane_offset', 1.75), f'{where}.lane_offset', -10.0, 10.0),
-                            _number(item.get('turn_radius', 7.0), f'{where}.turn_radius', 1.0, 100.0),
+                            number(item.get('lane_offset', 1.75), f'{where}.lane_offset', -10.0, 10.0),
+                            number(item.get('turn_radius', 7.0), f'{where}.turn_radius', 1.0, 100.0),
                             cruise, turn, tuple(stops))
 
     def _first_road_entry(self, route: np.ndarray) -> np.ndarray | None:
@@ -693,80 +469,20 @@ class World:
 
     @staticmethod
     def _strip_mask(geometry: GridGeometry, line: np.ndarray, half_width: float) -> np.ndarray:
-        """Cells within ``half_width`` of a polyline (only the polyline's bounding box is queried)."""
-        mask = np.zeros(geometry.shape, dtype=bool)
-        lo = line.min(axis=0) - half_width - geometry.resolution
-        hi = line.max(axis=0) + half_width + geometry.resolution
-        r0, c0 = geometry.world_to_cell(lo[0], lo[1])
-        r1, c1 = geometry.world_to_cell(hi[0], hi[1])
-        r0, c0 = max(int(r0), 0), max(int(c0), 0)
-        r1, c1 = min(int(r1), geometry.height - 1), min(int(c1), geometry.width - 1)
-        if r1 < r0 or c1 < c0:
-            return mask
-        rows, cols = np.mgrid[r0:r1 + 1, c0:c1 + 1]
-        x, y = geometry.cell_to_world(rows.ravel(), cols.ravel())
-        d = DensePolyline(line, 0.05).distance(np.column_stack([x, y]))
-        mask[rows.ravel(), cols.ravel()] = d <= half_width
-        return mask
+        """Cells within ``half_width`` of a polyline (see :func:`world_truth.strip_mask`)."""
+        return world_truth.strip_mask(geometry, line, half_width)
 
     def entrance_exit_points(self) -> list[EntranceExit]:
-        """Ground-truth entrances/exits: where pedestrian flow crosses the road boundary.
-
-        Both ends of every crossing, and the point where each footpath (with its connector to
-        the walking line) enters the road. A footpath entrance within ``entrance_merge_radius``
-        of a crossing end or of an earlier entrance is the same entrance/exit and is merged.
-        """
-        points: list[tuple[np.ndarray, str]] = []
-        for c in self.crossings.values():
-            points.append((c.ends[0], f'crossing:{c.id}:right'))
-            points.append((c.ends[1], f'crossing:{c.id}:left'))
-        for f in self.footpaths.values():
-            if f.entrance is None:
-                continue
-            if points and min(np.hypot(*(p - f.entrance)) for p, _ in points) <= self.entrance_merge_radius:
-                continue
-            points.append((f.entrance, f'footpath:{f.id}'))
-        out = []
-        for i, (p, source) in enumerate(points):
-            out.append(EntranceExit(f'ee_{i:02d}', float(p[0]), float(p[1]), source, self.area_of(p[0], p[1])))
-        return out
+        """Ground-truth entrances/exits of the world's ways (:func:`world_truth.entrance_exit_points`)."""
+        return world_truth.entrance_exit_points(self)
 
     def ground_truth_layers(self, geometry: GridGeometry | None = None) -> GridMap:
-        """Ground-truth semantic layers (0/1 float32) on ``geometry`` (default: :meth:`geometry`).
+        """Ground-truth semantic layers (0/1 float32) from the ways (:func:`world_truth.ground_truth_layers`)."""
+        return world_truth.ground_truth_layers(self, self._geometry_or_default(geometry))
 
-        * ``road``: cell centre on the road surface (the road prior).
-        * ``sidewalk``: within a walkway strip, i.e. where pedestrians walk alongside the road
-          near its boundary (walking margins inside the road, sidewalks just outside it).
-        * ``crossing``: inside a crossing's rectangle and on the road, spanning it edge to edge.
-        * ``path``: where pedestrians walk in the road region (the road surface plus
-          ``region_margin``): walkway strips, crossings and footpath strips.
-        * ``entrance_exit``: path cells within ``entrance_radius`` of an entrance/exit point.
-        """
-        g = self._geometry_or_default(geometry)
-        centres = g.cell_centres_flat()
-        sd = self.signed_distance_grid(g, far=self.region_margin + 1.0)
-        road = sd <= 0.0
-        region = sd <= self.region_margin
-        sidewalk = np.zeros(g.shape, dtype=bool)
-        for w in self.walkways.values():
-            sidewalk |= self._strip_mask(g, w.line, w.width / 2.0)
-        sidewalk &= region
-        crossing = np.zeros(g.shape, dtype=bool)
-        for c in self.crossings.values():
-            crossing |= c.contains(centres).reshape(g.shape)
-        crossing &= road
-        footpath = np.zeros(g.shape, dtype=bool)
-        for f in self.footpaths.values():
-            footpath |= self._strip_mask(g, f.route, f.width / 2.0)
-        path = (sidewalk | crossing | footpath) & region
-        ee = np.zeros(g.shape, dtype=bool)
-        eps = self.entrance_exit_points()
-        if eps:
-            tree = cKDTree(np.array([[e.x, e.y] for e in eps]))
-            d, _ = tree.query(centres)
-            ee = (d.reshape(g.shape) <= self.entrance_radius) & path
-        layers = {'road': road, 'path': path, 'entrance_exit': ee, 'crossing': crossing, 'sidewalk': sidewalk}
-        return GridMap(g, {name: layers[name].astype(np.float32) for name in GROUND_TRUTH_LAYERS})
+    def crossing_masks(self, geometry: GridGeometry | None = None) -> dict[str, np.ndarray]:
+        """Boolean cells of each crossing by id (:func:`world_truth.crossing_masks`)."""
+        return world_truth.crossing_masks(self, self._geometry_or_default(geometry))
 
     def road_links(self, spacing: float = 5.0) -> list[dict[str, Any]]:
         """Road links for ``road_links.yaml``: id, width and centreline control points.
@@ -799,7 +515,7 @@ class World:
                 seg_col.append(np.tile(b.color, (len(a), 1)))
             circles, circ_z, circ_mat, circ_col = [], [], [], []
             for item in self.clutter:
-                colour = _CLUTTER_COLOURS[item.kind]
+                colour = CLUTTER_COLOURS[item.kind]
                 if item.is_round:
                     top = item.canopy_base if item.kind == 'tree' else item.height
                     circles.append([item.x, item.y, item.radius])
