@@ -356,6 +356,56 @@ class World:
             for at, _ in self.vehicle.stops:
                 if self.signed_distance(at[None])[0] > 0.0:
                     raise WorldError(f'vehicle.stops: {at.tolist()} is off the road')
+            self._check_route_legs()
+        self._check_crossings_connected()
+
+    def _where(self) -> str:
+        """The world file (or the world's name) for error messages."""
+        return self.source or f'world {self.name!r}'
+
+    def _check_route_legs(self) -> None:
+        """Every leg of the vehicle route, and the lane the vehicle drives, stay on the road surface.
+
+        A leg is the straight line between consecutive waypoints (sampled every 0.25 m, so a leg
+        that cuts across the inside of a curve is caught between its waypoints); the lane is the
+        path the vehicle actually drives (corners rounded, offset to the traffic side).
+        """
+        wps = self.vehicle.waypoints
+        pts = np.vstack([wps, wps[:1]]) if self.vehicle.closed else wps
+        for i in range(len(pts) - 1):
+            leg = resample_polyline(pts[i:i + 2], 0.25)
+            sd = self.signed_distance(leg)
+            if np.max(sd) > 0.0:
+                k = int(np.argmax(sd))
+                raise WorldError(f'{self._where()}: vehicle.route leg {i} ({pts[i].tolist()} -> {pts[i + 1].tolist()}) '
+                                 f'leaves the road surface at {leg[k].round(2).tolist()} ({sd[k]:.2f} m off)')
+        from .vehicle import plan_path  # vehicle.py builds on this module
+        lane, _, _ = plan_path(self, spacing=0.25)
+        sd = self.signed_distance(lane)
+        if np.max(sd) > 0.0:
+            k = int(np.argmax(sd))
+            raise WorldError(f'{self._where()}: vehicle.route: the driven lane (lane_offset {self.vehicle.lane_offset} m) '
+                             f'leaves the road surface at {lane[k].round(2).tolist()} ({sd[k]:.2f} m off)')
+
+    def _check_crossings_connected(self) -> None:
+        """Both ends of every crossing reach a walkway or footpath (pedestrians can get on and off it).
+
+        An end is connected when a walkway line or footpath route passes within the walking
+        network's link radius (:attr:`PedestrianNetwork.LINK_RADIUS`, 1.3 m) of the crossing's
+        walking line on that half of the road, as the network would join them.
+        """
+        from .pedestrians import PedestrianNetwork  # pedestrians.py builds on this module
+        others = [w.line for w in self.walkways.values()] + [f.route for f in self.footpaths.values()]
+        tree = cKDTree(np.vstack(others)) if others else None
+        for c in self.crossings.values():
+            line = c.line
+            along = (line - c.ends[0]) @ c.across
+            for name, half, end in (('right', along <= c.half_span, c.ends[0]), ('left', along >= c.half_span, c.ends[1])):
+                gap = float(np.min(tree.query(line[half])[0])) if tree is not None and np.any(half) else np.inf
+                if gap > PedestrianNetwork.LINK_RADIUS:
+                    raise WorldError(f'{self._where()}: crossing {c.id}: its {name} end at {end.round(2).tolist()} '
+                                     f'is connected to nothing (no walkway or footpath within '
+                                     f'{PedestrianNetwork.LINK_RADIUS} m)')
 
     # -- queries -------------------------------------------------------------------------------
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
