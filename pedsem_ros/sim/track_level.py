@@ -45,11 +45,13 @@ from typing import Any
 
 import numpy as np
 
+from ..core.grid import GridGeometry
 from ..core.tracks import Track
 from .dataset import TRACK_LABEL_DTYPE, prepare_output_dir, write_static_files, write_track_labels
 from .geom2d import segments_intersect
-from .pedestrians import STANDING, PedestrianNetwork, PedestrianParams, expand_crowd, plan_crowd
+from .pedestrians import JAYWALKING, STANDING, PedestrianNetwork, PedestrianParams, expand_crowd, plan_crowd
 from .vehicle import LocalisationParams, VehicleParams, simulate_localisation, simulate_vehicle
+from .walked_truth import WalkedTruth, WalkedTruthBuilder, observed_cells
 from .world import World, load_world
 
 __all__ = ['TrackSimParams', 'TrackRun', 'simulate_tracks', 'run_track_simulation', 'direction_groups',
@@ -137,6 +139,9 @@ class TrackRun:
     seed: int
     params: TrackSimParams
     stats: dict[str, Any]
+    walked: WalkedTruth | None = None        # where the pedestrians truly walked (``truth_geometry`` given)
+    observed: np.ndarray | None = None       # bool cells in the sensor's range and field of view at some pose
+    sensor_poses: np.ndarray | None = None   # (n, 3) x, y (m), yaw (rad) of the 4-layer scanner in map, 5 Hz
 
     def class_counts(self) -> dict[str, int]:
         return {c: int(np.sum(self.labels['true_class'] == c)) for c in ('moving', 'static', 'noisy')}
@@ -228,8 +233,13 @@ def _occluded(sensor: np.ndarray, target: np.ndarray, walls: np.ndarray, chunk: 
 
 # ---- the generator -------------------------------------------------------------------------------------
 def run_track_simulation(world: World | str, duration_s: float, seed: int = 0,
-                         params: TrackSimParams | None = None, **mix: Any) -> TrackRun:
-    """Simulate ``duration_s`` seconds of collection; returns tracks, labels and statistics."""
+                         params: TrackSimParams | None = None, truth_geometry: GridGeometry | None = None,
+                         **mix: Any) -> TrackRun:
+    """Simulate ``duration_s`` seconds of collection; returns tracks, labels and statistics.
+
+    With ``truth_geometry`` the run also returns the walked truth of every pedestrian (jaywalking
+    excluded, :mod:`pedsem_ros.sim.walked_truth`) and the cells the scanner covered, on that grid.
+    """
     if isinstance(world, (str, Path)):
         world = load_world(world)
     if not (duration_s > 0.0 and math.isfinite(duration_s)):
@@ -268,6 +278,9 @@ def run_track_simulation(world: World | str, duration_s: float, seed: int = 0,
     plan = plan_crowd(world, t0, t0 + duration_s, rng['plan'], ped_params, dt, network)
     walls = _wall_segments(world) if p.occlusion else np.zeros((0, 4))
     half_fov = math.radians(p.fov_deg) / 2.0
+    builder = None
+    if truth_geometry is not None:
+        builder = WalkedTruthBuilder(truth_geometry, world.signed_distance_grid(truth_geometry, far=world.region_margin + 1.0))
     lap('plan')
     det_parts: list[dict[str, np.ndarray]] = []
     for a in range(0, plan.n_parties, p.batch_parties):
@@ -289,6 +302,8 @@ def run_track_simulation(world: World | str, duration_s: float, seed: int = 0,
         p_det = p.detection_prob_near - (p.detection_prob_near - p.detection_prob_far) * (r[idx] / p.sensor_range) ** 2
         idx = idx[rng['detect'].random(len(idx)) < p_det]
         agent_pos = np.repeat(np.arange(len(crowd)), crowd.count)
+        if builder is not None:
+            builder.add(crowd.xy, crowd.agent_id[agent_pos], crowd.state != JAYWALKING)
         det_parts.append({
             'agent': crowd.agent_id[agent_pos[idx]].astype(np.int64), 'k': k[idx],
             'bx': bx[idx] + p.sensor_x, 'by': by[idx], 'r': r[idx],
@@ -392,7 +407,13 @@ def run_track_simulation(world: World | str, duration_s: float, seed: int = 0,
              'vehicle_distance_m': float(truth.s[-1]),
              'localisation_jumps': int(np.sum(np.diff(loc.jumping.astype(int)) == 1)),
              'timings_s': timers}
-    return TrackRun(tracks, labels, float(duration_s), int(seed), p, stats)
+    walked = observed = None
+    if builder is not None:
+        walked = builder.finish(world.entrance_merge_radius)
+        observed = observed_cells(truth_geometry, sensor_xy, truth.yaw, p.sensor_range, math.radians(p.fov_deg), p.min_range)
+        lap('walked truth')
+    poses = np.column_stack([sensor_xy, truth.yaw])
+    return TrackRun(tracks, labels, float(duration_s), int(seed), p, stats, walked, observed, poses)
 
 
 def _spurious_tracks(world: World, truth, err: np.ndarray, sensor_xy: np.ndarray, n: int, p: TrackSimParams,
