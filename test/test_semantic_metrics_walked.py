@@ -202,3 +202,21 @@ def test_sim_truth_of_a_short_run_on_a_small_world():
     assert np.all(d < 1.0), truth.ee_points
     assert run.observed[world.road_mask(g)].all()          # a 60 x 40 m world is all within 25 m of the loop
     assert run.sensor_poses.shape[1] == 3
+
+
+def test_track_datasets_carry_the_walked_truth(tmp_path):
+    from pedsem_ros.evaluation.map_quality import dataset_map_truth
+    from pedsem_ros.sim.dataset import load_walked_truth
+    from pedsem_ros.sim.track_level import generate_track_dataset
+
+    run = generate_track_dataset('junction', tmp_path / 'tracks', duration_s=600.0, seed=2)
+    grid, points = load_walked_truth(tmp_path / 'tracks')
+    truth = dataset_map_truth(tmp_path / 'tracks')
+    # what was written is what the run measured (limited to the road region)
+    np.testing.assert_array_equal(truth.walked_path, run.walked.path & truth.region)
+    np.testing.assert_array_equal(truth.observed, run.observed)
+    assert len(points) == len(run.walked.ee_points) > 0
+    np.testing.assert_allclose(truth.ee_points, run.walked.ee_points, atol=1e-4)
+    assert np.all(truth.walked_path[truth.entrance_exit])
+    assert set(truth.crossings) == {'street_crossing', 'side_crossing'}
+    assert grid['walkers'].max() >= 1

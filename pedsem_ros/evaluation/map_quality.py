@@ -31,7 +31,7 @@ from pedsem_ros.core.grid import GridGeometry
 from .semantic_metrics import layer_metrics, match_points
 
 __all__ = ['MapTruth', 'crossings_found', 'axial_error', 'direction_errors', 'score_map', 'entrance_cells',
-           'sim_map_truth', 'real_scene_truth', 'CROSSING_FOUND_SHARE', 'MIN_WALKING_SPEED']
+           'sim_map_truth', 'real_scene_truth', 'dataset_map_truth', 'CROSSING_FOUND_SHARE', 'MIN_WALKING_SPEED']
 
 #: A crossing is found when at least this share of its cells is labelled crossing (issue 17).
 CROSSING_FOUND_SHARE = 0.5
@@ -229,3 +229,27 @@ def real_scene_truth(scene, prior, half_width: float | None = None, merge_radius
         sidewalk=walked.path & scene.mask('sidewalk'), crossing=crossing,
         entrance_exit=entrance_cells(walked.path, walked.ee_points, g, entrance_radius),
         ee_points=walked.ee_points, crossings=crossings, walked_direction=walked.direction)
+
+
+def dataset_map_truth(dataset_root) -> MapTruth:
+    """The truth of a track-level simulator dataset (``ground_truth/walked.npz`` and the world file)."""
+    from pedsem_ros.sim.dataset import dataset_paths, load_ground_truth, load_walked_truth
+    from pedsem_ros.sim.world import World
+
+    paths = dataset_paths(dataset_root)
+    loaded = load_walked_truth(dataset_root)
+    if loaded is None:
+        raise FileNotFoundError(f'{paths.walked_layers}: this dataset has no walked truth (a track-level run makes one)')
+    walked, points = loaded
+    designed, designed_points = load_ground_truth(dataset_root)
+    world = World.from_yaml_text(paths.world.read_text(), source=str(paths.world))
+    g = walked.geometry
+    region = world.signed_distance_grid(g, far=world.region_margin + 1.0) <= world.region_margin
+    return MapTruth(
+        geometry=g, region=region, walked_path=walked['path_walked'] > 0.5,
+        sidewalk=designed['sidewalk'] > 0.5, crossing=designed['crossing'] > 0.5,
+        entrance_exit=walked['entrance_exit_walked'] > 0.5,
+        ee_points=np.array([[p['x'], p['y']] for p in points]).reshape(-1, 2),
+        crossings=world.crossing_masks(g), observed=walked['observed'] > 0.5, strip_path=designed['path'] > 0.5,
+        designed_ee_points=np.array([[p['x'], p['y']] for p in designed_points]).reshape(-1, 2),
+        walked_direction=walked['direction_walked'])

@@ -12,9 +12,15 @@
       ground_truth/entrance_exit_points.yaml   [{id, x, y, source, area}] in map
       ground_truth/tracks.csv             track-level runs: track_id, agent_id, true_class, direction_group
       ground_truth/generator.yaml         how the run was made (generator, seed, duration, parameters)
+      ground_truth/walked.npz             track-level runs: GridMap of the walked truth (path_walked,
+                                          entrance_exit_walked, observed: 0/1; walkers: count;
+                                          direction_walked: rad, axial, NaN where nobody walked)
+      ground_truth/walked_entrance_exit_points.yaml   [{id, x, y, walkers}]: where the true flow
+                                          crosses the road boundary (pedsem_ros.sim.walked_truth)
 
 :func:`write_static_files` writes ``prior/`` and ``ground_truth/`` (everything but the bag and the
-labels); :func:`load_ground_truth` and :func:`read_track_labels` read them back. Bags are written
+labels); :func:`write_walked_truth` adds the walked truth of a track-level run;
+:func:`load_ground_truth`, :func:`load_walked_truth` and :func:`read_track_labels` read them back. Bags are written
 by :class:`pedsem_ros.bag.BagWriter` with ``canonical=True`` (zeroed CDR padding, so the same seed
 gives the same bytes) and ``compression='zstd'`` (compressed MCAP chunks, readable by ``ros2 bag``
 and by rosbags).
@@ -36,7 +42,11 @@ from ..core.grid import GridGeometry, GridMap
 from .world import World
 
 __all__ = ['DatasetPaths', 'dataset_paths', 'write_static_files', 'load_ground_truth', 'TRACK_LABEL_DTYPE',
-           'write_track_labels', 'read_track_labels', 'prepare_output_dir']
+           'write_track_labels', 'read_track_labels', 'prepare_output_dir', 'write_walked_truth', 'load_walked_truth',
+           'WALKED_LAYERS']
+
+#: Layers of ``ground_truth/walked.npz``.
+WALKED_LAYERS = ('path_walked', 'entrance_exit_walked', 'observed', 'walkers', 'direction_walked')
 
 #: Labels of the track-level generator: one row per completed track.
 TRACK_LABEL_DTYPE = np.dtype([('track_id', '<u4'), ('agent_id', '<i8'), ('true_class', 'U6'),
@@ -85,6 +95,14 @@ class DatasetPaths:
     @property
     def world(self) -> Path:
         return self.ground_truth / 'world.yaml'
+
+    @property
+    def walked_layers(self) -> Path:
+        return self.ground_truth / 'walked.npz'
+
+    @property
+    def walked_entrance_exit_points(self) -> Path:
+        return self.ground_truth / 'walked_entrance_exit_points.yaml'
 
     @property
     def generator(self) -> Path:
@@ -140,6 +158,42 @@ def load_ground_truth(root: str | os.PathLike) -> tuple[GridMap, list[dict[str, 
     paths = dataset_paths(root)
     grid = GridMap.load_npz(paths.layers)
     points = yaml.safe_load(paths.entrance_exit_points.read_text()) or []
+    return grid, points
+
+
+def write_walked_truth(world: World, root: str | os.PathLike, walked, observed: np.ndarray) -> DatasetPaths:
+    """Write the walked truth of a track-level run (:class:`~pedsem_ros.sim.walked_truth.WalkedTruth`).
+
+    ``path_walked`` is limited to the world's road region (where the truth is scored);
+    ``entrance_exit_walked`` is the walked path within ``entrance_radius`` of a walked entrance/exit.
+    """
+    from scipy.spatial import cKDTree
+
+    paths = dataset_paths(root)
+    g = walked.geometry
+    region = world.signed_distance_grid(g, far=world.region_margin + 1.0) <= world.region_margin
+    path = walked.path & region
+    ee = np.zeros(g.shape, dtype=bool)
+    if len(walked.ee_points):
+        d, _ = cKDTree(walked.ee_points).query(g.cell_centres_flat())
+        ee = (d.reshape(g.shape) <= world.entrance_radius) & path
+    layers = {'path_walked': path, 'entrance_exit_walked': ee, 'observed': observed,
+              'walkers': walked.walkers, 'direction_walked': walked.direction}
+    paths.ground_truth.mkdir(parents=True, exist_ok=True)
+    GridMap(g, {name: np.asarray(layers[name], dtype=np.float32) for name in WALKED_LAYERS}).save_npz(paths.walked_layers)
+    points = [{'id': f'walked_ee_{i:02d}', 'x': round(float(p[0]), 4), 'y': round(float(p[1]), 4), 'walkers': int(n)}
+              for i, (p, n) in enumerate(zip(walked.ee_points, walked.ee_support))]
+    paths.walked_entrance_exit_points.write_text(yaml.safe_dump(points, sort_keys=False))
+    return paths
+
+
+def load_walked_truth(root: str | os.PathLike) -> tuple[GridMap, list[dict[str, Any]]] | None:
+    """The walked truth of a dataset (layers, entrance/exit points), or None if it has none."""
+    paths = dataset_paths(root)
+    if not paths.walked_layers.exists():
+        return None
+    grid = GridMap.load_npz(paths.walked_layers)
+    points = yaml.safe_load(paths.walked_entrance_exit_points.read_text()) or []
     return grid, points
 
 

@@ -47,7 +47,7 @@ import numpy as np
 
 from ..core.grid import GridGeometry
 from ..core.tracks import Track
-from .dataset import TRACK_LABEL_DTYPE, prepare_output_dir, write_static_files, write_track_labels
+from .dataset import TRACK_LABEL_DTYPE, prepare_output_dir, write_static_files, write_track_labels, write_walked_truth
 from .geom2d import segments_intersect
 from .pedestrians import JAYWALKING, STANDING, PedestrianNetwork, PedestrianParams, expand_crowd, plan_crowd
 from .vehicle import LocalisationParams, VehicleParams, simulate_localisation, simulate_vehicle
@@ -521,7 +521,7 @@ def generate_track_dataset(world: World | str, out_dir: str | Path, duration_s: 
     if isinstance(world, (str, Path)):
         world = load_world(world)
     paths = prepare_output_dir(out_dir, overwrite)
-    run = run_track_simulation(world, duration_s, seed, params, **mix)
+    run = run_track_simulation(world, duration_s, seed, params, truth_geometry=world.geometry(), **mix)
     t = wallclock.perf_counter()
     write_completed_tracks_bag(run.tracks, paths.bag, run.params.publish_delay_s, world.frame_id, compress)
     write_track_labels(paths.tracks_csv, run.labels)
@@ -531,5 +531,6 @@ def generate_track_dataset(world: World | str, out_dir: str | Path, duration_s: 
                  'stats': {k: v for k, v in run.stats.items() if k != 'timings_s'},
                  'params': dataclasses.asdict(run.params)}
     write_static_files(world, paths.root, generator=generator)
+    write_walked_truth(world, paths.root, run.walked, run.observed)
     run.stats['timings_s']['write'] = wallclock.perf_counter() - t
     return run
