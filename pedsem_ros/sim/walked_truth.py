@@ -161,7 +161,9 @@ class WalkedTruthBuilder:
         n_sub = np.maximum(1, np.ceil(length / self.step).astype(np.int64))
         rep = np.repeat(np.arange(len(seg)), n_sub)
         frac = (np.arange(len(rep)) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub)) / np.repeat(n_sub, n_sub)
-        dense = xy[seg][rep] + frac[:, None] * d[rep]
+        start, d_rep = xy[seg][rep], d[rep]
+        dense = start + frac[:, None] * d_rep
+        inv_len2 = 1.0 / np.maximum(length[rep] ** 2, 1e-18)
         owner = walker[seg][rep]
         heading2 = 2.0 * np.arctan2(d[rep, 1], d[rep, 0])
         moving = (length / n_sub)[rep] > 1e-3
@@ -173,8 +175,11 @@ class WalkedTruthBuilder:
             for dc in range(-reach, reach + 1):
                 r, c = row0 + dr, col0 + dc
                 cx, cy = g.cell_to_world(r, c)
-                hit = (np.hypot(cx - dense[:, 0], cy - dense[:, 1]) <= self.half_width) & \
-                      (r >= 0) & (r < g.height) & (c >= 0) & (c < g.width)
+                # exact distance from the cell centre to the segment the dense point lies on;
+                # 1 µm of slack so that a centre exactly half a body away (a float tie) counts
+                u = np.clip(((cx - start[:, 0]) * d_rep[:, 0] + (cy - start[:, 1]) * d_rep[:, 1]) * inv_len2, 0.0, 1.0)
+                gap = np.hypot(cx - start[:, 0] - u * d_rep[:, 0], cy - start[:, 1] - u * d_rep[:, 1])
+                hit = (gap <= self.half_width + 1e-6) & (r >= 0) & (r < g.height) & (c >= 0) & (c < g.width)
                 flat = r[hit] * g.width + c[hit]
                 cells.append(flat)
                 who.append(owner[hit])
