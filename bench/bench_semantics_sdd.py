@@ -1,4 +1,4 @@
-"""Semantic mapping on a real scene: Stanford Drone Dataset "bookstore, video 0".
+"""Semantic mapping on a real Stanford Drone Dataset scene (default: "bookstore, video 0"; ``--data`` any scene directory).
 
 The scene (``../shared/data/scenes/sdd_bookstore_video0``; Robicquet et al., ECCV 2016,
 CC BY-NC-SA 3.0; labels from MZHI/stanford_drone_dataset_to_semantic_task) is an aerial frame
@@ -102,18 +102,18 @@ def main() -> None:
             f'{name} {share[name]:.2f}' for name in ('road', 'sidewalk', 'greens', 'unlabelled')))
     image = render_semantic_map(g, road, {n: result.grid[n] for n in BINARY_LAYERS}, result.ee_objects,
                                 [t.xy for t in scene.tracks[::3]], pixels_per_cell=max(1, int(round(1.0 / g.resolution * 3))),
-                                background=scene.picture, title='SDD bookstore 0: semantic layers')
-    write_png(args.out / 'sdd_bookstore_semantics.png', image)
+                                background=scene.picture, title=f'SDD {scene.name}: semantic layers')
+    write_png(args.out / f'{scene.name}_semantics.png', image)
     truth_image = render_semantic_map(g, road, {'sidewalk': labels['sidewalk']}, [], [],
                                       pixels_per_cell=max(1, int(round(1.0 / g.resolution * 3))),
-                                      background=scene.picture, title='SDD bookstore 0: labelled sidewalk')
-    write_png(args.out / 'sdd_bookstore_labels.png', truth_image)
-    write_png(args.out / 'sdd_bookstore_side_by_side.png', np.hstack([image, truth_image]))
+                                      background=scene.picture, title=f'SDD {scene.name}: labelled sidewalk')
+    write_png(args.out / f'{scene.name}_labels.png', truth_image)
+    write_png(args.out / f'{scene.name}_side_by_side.png', np.hstack([image, truth_image]))
     figures.update({'tracks': len(scene.tracks), 'links': len(links), 'activity': args.activity,
                     'resolution': g.resolution, 'expected_count': args.expected_count,
                     'timings_s': result.timings, 'labels': SDD_LABELS})
-    (args.out / 'sdd_quality.json').write_text(json.dumps(figures, indent=2, default=float))
-    print(f'wrote {args.out}/sdd_bookstore_semantics.png, sdd_quality.json')
+    (args.out / f'{scene.name}_quality.json').write_text(json.dumps(figures, indent=2, default=float))
+    print(f'wrote {args.out}/{scene.name}_semantics.png, {scene.name}_quality.json')
 
 
 if __name__ == '__main__':

@@ -37,6 +37,7 @@ BENCHMARKS: dict[str, tuple[list[str], bool]] = {
     'bench_detection_real': (['--data', str(SHARED / 'laser' / 'person_following_outdoor_1')], False),
     'bench_tracking_real_trajectories': ([str(SHARED / 'tracks')], False),
     'bench_semantics_sdd': ([], False),
+    'bench_map_quality': ([], False),
     'bench_soak': ([], False),
 }
 
