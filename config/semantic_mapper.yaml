@@ -15,6 +15,14 @@ semantic_mapper_node:
     picture_pixels_per_cell: 2
     # height of the entrance/exit cylinders, m [0.01 .. 20.0]
     marker_height: 1.0
+    # range of the sensor whose view makes the exposure, m; 0: no exposure (localization/pose is not used) [0.0 .. 1000.0]
+    exposure_sensor_range: 0.0
+    # minimum range of that sensor, m [0.0 .. 1000.0]
+    exposure_sensor_min_range: 0.0
+    # horizontal field of view of that sensor, degrees [1.0 .. 360.0]
+    exposure_sensor_fov_deg: 360.0
+    # that sensor's position ahead of base_link, m [-100.0 .. 100.0]
+    exposure_sensor_x: 0.0
     # ---- pedestrian intensity (paper IV-A.1)
     # l: side of the local window of the intensity, cells [1 .. 1001]
     intensity_window: 21

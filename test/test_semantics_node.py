@@ -116,3 +116,46 @@ def test_node_takes_the_road_prior_from_a_topic_and_rejects_mismatches(ros, scen
     activity_pub.publish(encode_grid_layers(partial))
     assert ros.spin_until(lambda: node.error_counts['bad_encoding'] == 1, timeout=10.0)
     assert node.recomputations == 1
+
+
+def test_node_maps_with_the_exposure_of_the_localisation_poses(ros, scene, tmp_path):
+    """With a sensor range set, the localisation poses make the exposure grid: the layers equal the
+    core's with that exposure, and the cells never in view are unknown (-1)."""
+    import math
+
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    from pedsem_ros.core.geometry import yaw_to_quaternion
+    from pedsem_ros.semantics.exposure import sensor_exposure
+
+    road_yaml, links_yaml = _write_prior(scene, tmp_path)
+    node = ros.add(SemanticMapperNode(context=ros.context, parameter_overrides=[
+        Parameter('road_map_yaml', value=str(road_yaml)), Parameter('road_links_yaml', value=str(links_yaml)),
+        Parameter('exposure_sensor_range', value=25.0), Parameter('exposure_sensor_fov_deg', value=120.0)]))
+    probe, received = _subscribe_all(ros)
+    poses = probe.create_publisher(PoseWithCovarianceStamped, topics.LOCALIZATION_POSE, MAP_QOS)
+    # The vehicle drives along the map's lower edge, facing +x, for 40 s at 2 m/s (one pose a
+    # second: fewer than the subscription's queue of 50, so none is dropped before the spin).
+    times = np.arange(0.0, 40.0, 1.0)
+    x0, y0 = scene.geometry.origin_x + 1.0, scene.geometry.origin_y + 1.0
+    for t in times:
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id = 'map'
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(100 + t), int(round((t % 1.0) * 1e9))
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x0 + 2.0 * t, y0
+        q = yaw_to_quaternion(0.0)
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = float(q[2]), float(q[3])
+        poses.publish(msg)
+    assert ros.spin_until(lambda: len(node.poses) == times.size, timeout=20.0), len(node.poses)
+    publisher = probe.create_publisher(PointCloud2, topics.ACTIVITY_LAYERS, MAP_QOS)
+    publisher.publish(encode_grid_layers(scene.activity))
+    assert ros.spin_until(lambda: all(c.messages for c in received.values()), timeout=20.0)
+    assert not node.error_counts
+    exposure = sensor_exposure(times + 100.0, x0 + 2.0 * times, np.full(times.size, y0), np.zeros(times.size),
+                               scene.geometry, 25.0, math.radians(120.0))
+    expected = SemanticMapper(SemanticConfig()).run(
+        scene.activity, build_road_prior(scene.road, scene.geometry, scene.links), exposure)
+    path, _ = occupancy_msg_to_grid(received[topics.semantic_layer_topic('path')].messages[-1])
+    truth = np.where(np.isnan(expected.grid['path']), -1, np.where(expected.grid['path'] > 0.5, 100, 0))
+    np.testing.assert_array_equal(path, truth)
+    assert np.all(path[exposure == 0.0] == -1) and np.any(path == 100)

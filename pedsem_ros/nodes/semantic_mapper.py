@@ -2,7 +2,10 @@
 
 Subscribes ``activity/layers`` (grid layers with the activity layers, MAP QoS) and, when
 ``road_map_yaml`` is empty, ``road_prior/grid`` (``OccupancyGrid``, road = free 0, MAP QoS). The
-road links always come from ``road_links_yaml``. Each time new activity arrives (or the road
+road links always come from ``road_links_yaml``. With ``exposure_sensor_range > 0`` it also
+subscribes ``localization/pose`` (``PoseWithCovarianceStamped`` in ``map``, STREAM QoS) and maps
+with the exposure of that sensor's view (:mod:`pedsem_ros.semantics.exposure`): cells seen too
+briefly are unknown in every layer. Each time new activity arrives (or the road
 prior or a parameter changes) it recomputes every layer with
 :class:`pedsem_ros.semantics.semantic_map.SemanticMapper` and publishes, all with MAP QoS
 (reliable, transient local, depth 1):
@@ -26,12 +29,14 @@ result stays published.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
@@ -45,10 +50,12 @@ from pedsem_ros.conversions.occupancy import (
     occupancy_msg_to_grid,
     probability_to_occupancy_msg,
 )
-from pedsem_ros.conversions.time import same_frame
+from pedsem_ros.conversions.time import same_frame, time_msg_to_sec
+from pedsem_ros.core.geometry import quaternion_to_yaw
 from pedsem_ros.core.grid import GridMap
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
-from pedsem_ros.nodes.qos import MAP_QOS
+from pedsem_ros.nodes.qos import MAP_QOS, STREAM_QOS
+from pedsem_ros.semantics.exposure import ExposureError, sensor_exposure
 from pedsem_ros.semantics.road_prior import (
     GeometryMismatchError,
     RoadLink,
@@ -163,6 +170,13 @@ class SemanticMapperNode(PedsemNode):
         Param('save_directory', '', 'if set, every result is also written here (PGM + YAML per layer, PNG)'),
         Param('picture_pixels_per_cell', 2, 'pixels per cell of the saved PNG picture', min=1, max=16),
         Param('marker_height', 1.0, 'height of the entrance/exit cylinders, m', min=0.01, max=20.0),
+        Param('exposure_sensor_range', 0.0, 'range of the sensor whose view makes the exposure, m; 0: no exposure '
+              '(localization/pose is not used)', min=0.0, max=1000.0, read_only=True),
+        Param('exposure_sensor_min_range', 0.0, 'minimum range of that sensor, m', min=0.0, max=1000.0, read_only=True),
+        Param('exposure_sensor_fov_deg', 360.0, 'horizontal field of view of that sensor, degrees', min=1.0, max=360.0,
+              read_only=True),
+        Param('exposure_sensor_x', 0.0, 'that sensor\'s position ahead of base_link, m', min=-100.0, max=100.0,
+              read_only=True),
     ) + _CORE_PARAMETERS
 
     def __init__(self, **kwargs: Any) -> None:
@@ -174,6 +188,7 @@ class SemanticMapperNode(PedsemNode):
         self.activity_stamp = None
         self.result: SemanticResult | None = None
         self.recomputations = 0
+        self.poses: list[tuple[float, float, float, float]] = []   # (t s, x m, y m, yaw rad) of base_link in map
         self._load_files()
         self.layer_pubs = {name: self.create_publisher(OccupancyGrid, topics.semantic_layer_topic(name), MAP_QOS)
                            for name in BINARY_LAYERS}
@@ -184,6 +199,8 @@ class SemanticMapperNode(PedsemNode):
         self.create_subscription(PointCloud2, topics.ACTIVITY_LAYERS, self._on_activity, MAP_QOS)
         if not self.params.road_map_yaml:
             self.create_subscription(OccupancyGrid, topics.ROAD_PRIOR_GRID, self._on_road_grid, MAP_QOS)
+        if self.params.exposure_sensor_range > 0.0:
+            self.create_subscription(PoseWithCovarianceStamped, topics.LOCALIZATION_POSE, self._on_pose, STREAM_QOS)
 
     # ------------------------------------------------------------------ configuration
     def _config(self) -> SemanticConfig:
@@ -240,6 +257,34 @@ class SemanticMapperNode(PedsemNode):
         self.activity_stamp = msg.header.stamp
         self._recompute()
 
+    def _on_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        if not same_frame(msg.header.frame_id, self.params.map_frame):
+            self.count_error('wrong_frame', f'localisation pose in {msg.header.frame_id!r}, expected '
+                                            f'{self.params.map_frame!r}')
+            return
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        quat = np.array([q.x, q.y, q.z, q.w])
+        norm = float(np.linalg.norm(quat))
+        stamp = time_msg_to_sec(msg.header.stamp)
+        if not (math.isfinite(norm) and norm > 1e-6 and math.isfinite(p.x) and math.isfinite(p.y)):
+            self.count_error('bad_pose', 'localisation pose is not finite or its quaternion is zero')
+            return
+        if self.poses and stamp <= self.poses[-1][0]:
+            self.count_error('pose_out_of_order', 'localisation pose not newer than the previous one')
+            return
+        self.poses.append((stamp, float(p.x), float(p.y), float(quaternion_to_yaw(quat / norm))))
+
+    def exposure(self, geometry) -> np.ndarray | None:
+        """Seconds each cell was in the configured sensor's view since the node started, or
+        ``None`` without exposure (range 0 or fewer than two poses)."""
+        if self.params.exposure_sensor_range <= 0.0 or len(self.poses) < 2:
+            return None
+        t, x, y, yaw = np.asarray(self.poses, dtype=np.float64).T
+        offset = self.params.exposure_sensor_x
+        return sensor_exposure(t, x + offset * np.cos(yaw), y + offset * np.sin(yaw), yaw, geometry,
+                               self.params.exposure_sensor_range, math.radians(self.params.exposure_sensor_fov_deg),
+                               self.params.exposure_sensor_min_range)
+
     # ------------------------------------------------------------------ hooks (pedsem replay)
     @property
     def result_count(self) -> int:
@@ -273,11 +318,11 @@ class SemanticMapperNode(PedsemNode):
             return
         started = time.perf_counter()
         try:
-            result = self.mapper.run(self.activity, self.road)
+            result = self.mapper.run(self.activity, self.road, self.exposure(self.activity.geometry))
         except GeometryMismatchError as err:
             self.count_error('geometry_mismatch', str(err))
             return
-        except (SemanticInputError, RoadPriorError) as err:
+        except (SemanticInputError, RoadPriorError, ExposureError) as err:
             self.count_error('bad_activity', str(err))
             return
         self.result = result
