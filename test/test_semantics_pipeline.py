@@ -159,3 +159,13 @@ def test_evaluate_semantic_layers_by_area():
     assert figures['left']['entrance_exit_objects']['matched'] == 1
     assert figures['right']['entrance_exit_objects']['true'] == 1
     assert math.isnan(figures['all']['crossing']['precision'])
+
+
+def test_expected_count_can_come_from_the_map(junction):
+    from pedsem_ros.semantics.intensity import expected_count_from_counts
+
+    scene, prior = junction
+    result = SemanticMapper(SemanticConfig(expected_count=0.0)).run(scene.activity, prior)
+    assert result.expected_count == pytest.approx(expected_count_from_counts(scene.activity['track_count']))
+    assert any('N_exp' in note for note in result.notes)
+    assert SemanticMapper().run(scene.activity, prior).expected_count == 3.0
