@@ -15,10 +15,18 @@ semantic_mapper_node:
     picture_pixels_per_cell: 2
     # height of the entrance/exit cylinders, m [0.01 .. 20.0]
     marker_height: 1.0
+    # range of the sensor whose view makes the exposure, m; 0: no exposure (localization/pose is not used) [0.0 .. 1000.0]
+    exposure_sensor_range: 0.0
+    # minimum range of that sensor, m [0.0 .. 1000.0]
+    exposure_sensor_min_range: 0.0
+    # horizontal field of view of that sensor, degrees [1.0 .. 360.0]
+    exposure_sensor_fov_deg: 360.0
+    # that sensor's position ahead of base_link, m [-100.0 .. 100.0]
+    exposure_sensor_x: 0.0
     # ---- pedestrian intensity (paper IV-A.1)
     # l: side of the local window of the intensity, cells [1 .. 1001]
     intensity_window: 21
-    # N_exp: expected distinct-track count on a path cell [0.0 .. 10000.0]
+    # N_exp: expected distinct-track count on a path cell; <= 0: from the map's counts (docs/semantics.md) [0.0 .. 10000.0]
     expected_count: 3.0
     # ---- path MRF (paper IV-A.2)
     # path MRF class parameters: 'em' (EM on the observed cells) or 'fixed'
@@ -39,6 +47,10 @@ semantic_mapper_node:
     mrf_connectivity: 4
     # integer capacity units per energy unit of the min cut (precision 0.5/scale) [1.0 .. 100000000.0]
     mrf_scale: 1000000.0
+    # Gibbs sweeps estimating the path_probability marginals of the path MRF; 0: the per-cell Gaussian posterior [0 .. 100000]
+    path_marginal_sweeps: 100
+    # seed of the Gibbs sampler [0 .. 2147483647]
+    path_marginal_seed: 0
     # ---- entrance/exit naive Bayes and GMM objects (paper IV-B.2)
     # p(EE): class prior of entrance/exit [0.0001 .. 0.9999]
     ee_prior: 0.15
@@ -69,10 +81,11 @@ semantic_mapper_node:
     cr_epsilon: 0.01
     # k_cr = p(path | non-CR); <= 0: path area / road area [-1.0 .. 0.9999]
     cr_k: -1.0
-    # std of (sum of distances to the two nearest EE objects - road width), m [0.05 .. 50.0]
-    cr_sigma: 1.0
-    # the non-crossing density of that excess is 1/span, m [0.1 .. 1000.0]
-    cr_span: 20.0
+    # std of (sum of distances to the two nearest EE objects - their expected sum across the road), m;
+    # <= 0: from the objects' measured spreads (docs/semantics.md) [-1.0 .. 50.0]
+    cr_sigma: 0.0
+    # the non-crossing density of that excess is 1/span, m; <= 0: twice the local road width [-1.0 .. 1000.0]
+    cr_span: 0.0
     # beta: Potts weight of the crossing MRF [0.0 .. 100.0]
     cr_beta: 1.0
     # crossing fragments smaller than this are removed; 0: keep all [0 .. 1000000]
@@ -84,8 +97,9 @@ semantic_mapper_node:
     sw_epsilon: 0.01
     # k_sw = p(path | non-SW); <= 0: path area / road area [-1.0 .. 0.9999]
     sw_k: -1.0
-    # SW_r: sidewalk cells lie within this distance of the road boundary, m [0.1 .. 50.0]
-    sw_radius: 4.0
+    # SW_r: sidewalk cells lie within this distance of the road boundary, m; <= 0: per cell from the
+    # measured walking band and the local road width (docs/semantics.md) [-1.0 .. 50.0]
+    sw_radius: 0.0
     # beta: Potts weight of the sidewalk MRF [0.0 .. 100.0]
     sw_beta: 1.0
     # sidewalk fragments smaller than this are removed; 0: keep all [0 .. 1000000]

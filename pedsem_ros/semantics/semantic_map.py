@@ -15,9 +15,15 @@ the layers of docs/interfaces.md, "Activity layers") and the road prior
 
 Output layers (float32, NaN = unknown): ``p_path p_entrance_exit p_crossing p_sidewalk
 intensity`` (the lossless ``semantic/layers`` content) and the binary ``path entrance_exit
-crossing sidewalk`` (1 class, 0 not). Path is known on every cell (a cell no track crossed has
-intensity 0); the other layers are unknown where the activity model has not observed the cell.
-``p_path`` is the per-cell Gaussian posterior with equal priors, before smoothing.
+crossing sidewalk`` (1 class, 0 not). Without an exposure grid path is known on every cell (a
+cell no track crossed has intensity 0); with one (``run(..., exposure=...)``, :mod:`.exposure`)
+the count is normalised by how long each cell was in view and the cells seen too briefly are
+unknown in every layer. The other layers are unknown where the activity model has not observed
+the cell.
+``p_path`` is the marginal ``p(path)`` of every cell under the path MRF's own distribution
+``p(x) ∝ exp(-E(x))`` (Gibbs sampling, :mod:`.marginals`), so that 0.5 is where the evidence and
+the smoothing balance; ``path_marginal_sweeps = 0`` publishes the per-cell Gaussian posterior with
+equal priors instead (the unsmoothed evidence).
 """
 from __future__ import annotations
 
@@ -32,10 +38,12 @@ import numpy as np
 import yaml
 
 from pedsem_ros.core.grid import GridMap, probability_to_occupancy, save_map_server
-from pedsem_ros.semantics.crossing import CrossingClassifier
+from pedsem_ros.semantics.crossing import CrossingClassifier, object_road_offsets
 from pedsem_ros.semantics.entrance_exit import EntranceExitClassifier, EntranceExitObject, cluster_entrance_exits
+from pedsem_ros.semantics.exposure import ExposureError, exposure_normalised_count
 from pedsem_ros.semantics.feature_models import CellFeatures
-from pedsem_ros.semantics.intensity import pedestrian_intensity
+from pedsem_ros.semantics.intensity import expected_count_from_counts, pedestrian_intensity
+from pedsem_ros.semantics.marginals import gibbs_marginals
 from pedsem_ros.semantics.mrf import (
     MinCutResult,
     TwoClassGaussian,
@@ -66,7 +74,7 @@ class SemanticConfig:
 
     # pedestrian intensity
     intensity_window: int = 21
-    expected_count: float = 3.0
+    expected_count: float = 3.0      # tracks; <= 0: from the map's counts (expected_count_from_counts)
     # path MRF
     path_params: str = 'em'          # 'em' or 'fixed'
     path_mean: float = 0.6
@@ -77,6 +85,8 @@ class SemanticConfig:
     path_beta: float = 1.0
     mrf_connectivity: int = 4
     mrf_scale: float = 1e6
+    path_marginal_sweeps: int = 100  # Gibbs sweeps for the p_path marginals; 0: per-cell posterior
+    path_marginal_seed: int = 0
     # entrance / exit
     ee_prior: float = 0.15
     ee_epsilon: float = 0.01
@@ -93,15 +103,15 @@ class SemanticConfig:
     cr_prior: float = 0.1
     cr_epsilon: float = 0.01
     cr_k: float = -1.0
-    cr_sigma: float = 1.0
-    cr_span: float = 20.0
+    cr_sigma: float = 0.0            # m; <= 0: from the EE objects' measured spreads
+    cr_span: float = 0.0             # m; <= 0: twice the local road width
     cr_beta: float = 1.0
     cr_min_fragment_cells: int = 0   # 0: no fragment removal
     # sidewalk
     sw_prior: float = 0.3
     sw_epsilon: float = 0.01
     sw_k: float = -1.0
-    sw_radius: float = 4.0
+    sw_radius: float = 0.0           # m; <= 0: from the measured walking band and the road width
     sw_beta: float = 1.0
     sw_min_fragment_cells: int = 0
     sw_direction_reference: str = 'link'
@@ -130,6 +140,7 @@ class SemanticResult:
     ee_objects: list[EntranceExitObject]
     path_model: TwoClassGaussian
     path_mrf: MinCutResult
+    expected_count: float                      # N_exp used, tracks (given or derived)
     crossing_unfiltered: np.ndarray            # bool, MRF output before fragment removal
     sidewalk_unfiltered: np.ndarray
     timings: dict[str, float]                  # seconds per step
@@ -177,10 +188,19 @@ class SemanticMapper:
                 notes.append('too few observed cells for EM; using the fixed path parameters')
         return model.set_params((cfg.nonpath_mean, cfg.path_mean), (cfg.nonpath_std, cfg.path_std))
 
-    def run(self, activity: GridMap, road: RoadPrior) -> SemanticResult:
-        """Compute every semantic layer; see the module docstring for the steps."""
+    def run(self, activity: GridMap, road: RoadPrior, exposure: np.ndarray | None = None) -> SemanticResult:
+        """Compute every semantic layer; see the module docstring for the steps.
+
+        ``exposure``: optional ``(height, width)`` seconds each cell was in view of the vehicle's
+        sensors (:func:`~.exposure.sensor_exposure`). With it the count is normalised to a
+        reference exposure and cells seen too briefly to judge are unknown in every layer
+        (:func:`~.exposure.exposure_normalised_count`); ``None``: every cell is known for path.
+        """
         cfg = self.config
         self.check_inputs(activity, road)
+        if exposure is not None and np.shape(exposure) != activity.geometry.shape:
+            raise SemanticInputError(f'exposure grid has shape {np.shape(exposure)}, the map is '
+                                     f'{activity.geometry.shape} (rows, cols)')
         geometry = activity.geometry
         timings: dict[str, float] = {}
         notes: list[str] = []
@@ -193,14 +213,39 @@ class SemanticMapper:
             clock = now
 
         observed = np.nan_to_num(activity['observed'], nan=0.0) > 0.5
-        intensity = pedestrian_intensity(activity['track_count'], cfg.intensity_window, cfg.expected_count)
+        expected = cfg.expected_count
+        if expected <= 0.0:
+            derived = expected_count_from_counts(activity['track_count'])
+            counts = np.nan_to_num(activity['track_count'])
+            expected = derived if derived is not None else max(float(np.median(counts[counts >= 1.0])) if
+                                                               np.any(counts >= 1.0) else 1.0, 1.0)
+            notes.append(f'expected count N_exp {expected:.2f} tracks from the map\'s counts'
+                         + ('' if derived is not None else ' (median: no two-component fit)'))
+        count = activity['track_count']
+        known = np.ones(geometry.shape, dtype=bool)
+        if exposure is not None:
+            try:
+                count, known, reference = exposure_normalised_count(count, exposure, expected)
+            except ExposureError as error:
+                raise SemanticInputError(str(error)) from error
+            notes.append(f'exposure: reference {reference:.1f} s, {np.count_nonzero(~known)} of {known.size} cells '
+                         'seen too briefly to judge (unknown)')
+            observed = observed & known
+        intensity = pedestrian_intensity(count, cfg.intensity_window, expected)
         lap('intensity')
         model = self.path_model(intensity.astype(np.float64), observed, notes)
         unary0, unary1 = model.unaries(intensity.astype(np.float64))
-        path_cut = minimise_binary_mrf(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, scale=cfg.mrf_scale)
+        field = None if exposure is None else known
+        path_cut = minimise_binary_mrf(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, mask=field,
+                                       scale=cfg.mrf_scale)
         path = path_cut.labels
-        p_path = model.posterior(intensity.astype(np.float64))
         lap('path_mrf')
+        if cfg.path_marginal_sweeps > 0:
+            p_path = gibbs_marginals(unary0, unary1, cfg.path_beta, cfg.mrf_connectivity, mask=field, init=path,
+                                     n_sweeps=cfg.path_marginal_sweeps, random_state=cfg.path_marginal_seed)
+        else:
+            p_path = np.where(known, model.posterior(intensity.astype(np.float64)), np.nan)
+        lap('path_marginals')
 
         features = CellFeatures.build(path, activity['direction_mean'], activity['direction_var'], observed,
                                       road.link_direction, road.boundary_distance, road.road_width, road.road,
@@ -219,7 +264,9 @@ class SemanticMapper:
 
         cr = CrossingClassifier(cfg.cr_prior, cfg.cr_epsilon, cfg.cr_k, cfg.cr_sigma, cfg.cr_span)
         positions = np.array([o.position for o in objects]).reshape(-1, 2)
-        p_cr = cr.posterior(features, geometry, positions)
+        offsets = object_road_offsets(positions, geometry, road.road, road.boundary_distance)
+        spreads = np.array([0.5 * o.radius for o in objects])   # radius = 2 std along the major axis
+        p_cr = cr.posterior(features, geometry, positions, offsets, spreads)
         if positions.shape[0] < 2:
             notes.append(f'{positions.shape[0]} entrance/exit object(s): no crossing can be placed')
         crossing_raw = smooth_probability(p_cr, cfg.cr_beta, cfg.mrf_connectivity, valid, scale=cfg.mrf_scale).labels
@@ -228,6 +275,9 @@ class SemanticMapper:
 
         sw = SidewalkClassifier(cfg.sw_prior, cfg.sw_epsilon, cfg.sw_k, cfg.sw_radius, cfg.sw_direction_reference)
         p_sw = sw.posterior(features)
+        if cfg.sw_radius <= 0.0:
+            notes.append('sidewalk walking band ' + ('not measured (too few along-road path cells): a quarter of the '
+                                                     'road width' if sw.band_ is None else f'{sw.band_:.2f} m'))
         sidewalk_raw = smooth_probability(p_sw, cfg.sw_beta, cfg.mrf_connectivity, valid, scale=cfg.mrf_scale).labels
         sidewalk = remove_small_fragments(sidewalk_raw, cfg.sw_min_fragment_cells)
         lap('sidewalk')
@@ -237,14 +287,14 @@ class SemanticMapper:
         grid['p_entrance_exit'] = p_ee
         grid['p_crossing'] = p_cr
         grid['p_sidewalk'] = p_sw
-        grid['intensity'] = intensity
-        everywhere = np.ones(geometry.shape, dtype=bool)
-        grid['path'] = _binary_layer(path, everywhere)
+        grid['intensity'] = np.where(known, intensity, np.float32(np.nan)).astype(np.float32)
+        grid['path'] = _binary_layer(path, known)
         grid['entrance_exit'] = _binary_layer(ee_cells, valid)
         grid['crossing'] = _binary_layer(crossing, valid)
         grid['sidewalk'] = _binary_layer(sidewalk, valid)
         timings['total'] = float(sum(timings.values()))
         return SemanticResult(grid=grid, ee_objects=objects, path_model=model, path_mrf=path_cut,
+                              expected_count=float(expected),
                               crossing_unfiltered=crossing_raw, sidewalk_unfiltered=sidewalk_raw,
                               timings=timings, notes=notes)
 
