@@ -42,7 +42,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pedsem_ros.evaluation.map_quality import real_scene_truth, score_map, sim_map_truth  # noqa: E402
-from pedsem_ros.semantics.road_prior import RoadLink, build_road_prior, centreline_links_from_mask  # noqa: E402
+from pedsem_ros.semantics.centrelines import centreline_links_from_mask  # noqa: E402
+from pedsem_ros.semantics.road_prior import RoadLink, build_road_prior  # noqa: E402
 from pedsem_ros.semantics.semantic_map import BINARY_LAYERS, SemanticConfig, SemanticMapper  # noqa: E402
 from pedsem_ros.sim.track_level import run_track_simulation  # noqa: E402
 from pedsem_ros.sim.world import list_worlds, load_world  # noqa: E402

@@ -71,7 +71,8 @@ def line(site: str, label: str, s: dict) -> str:
 
 def main() -> None:
     from pedsem_ros.evaluation.map_quality import real_scene_truth, score_map, sim_map_truth
-    from pedsem_ros.semantics.road_prior import RoadLink, build_road_prior, centreline_links_from_mask
+    from pedsem_ros.semantics.centrelines import centreline_links_from_mask
+    from pedsem_ros.semantics.road_prior import RoadLink, build_road_prior
     from pedsem_ros.semantics.semantic_map import BINARY_LAYERS, SemanticMapper
     from pedsem_ros.sim.track_level import run_track_simulation
     from pedsem_ros.sim.world import list_worlds, load_world
