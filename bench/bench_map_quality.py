@@ -144,6 +144,14 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     entries = []
     wall = time.perf_counter()
+    out = args.out / 'report.json'
+
+    def save(done: bool) -> None:
+        # written after every site, so that a long run that is stopped keeps what it measured
+        report = {'seed': args.seed, 'hours': hours, 'worlds': worlds, 'complete': done,
+                  'total_s': time.perf_counter() - wall, 'entries': entries}
+        out.write_text(json.dumps(report, indent=1, default=float))
+
     for name in worlds:
         for h in hours:
             entry = run_world(name, h, args.seed)
@@ -151,11 +159,14 @@ def main() -> None:
             t = entry['timings_s']
             print(f'{name} {h:g} h: {entry["tracks"]} tracks, {entry["tuples"]} tuples; simulation {t["simulation_s"]:.0f} s, '
                   f'activity {t["activity_s"]:.0f} s, mapping {t["mapping_s"]:.1f} s', flush=True)
+            print('  ' + table_row(entry), flush=True)
+            save(False)
     if not args.no_sdd:
         if args.sdd.is_dir():
             entry = run_sdd(args.sdd)
             entries.append(entry)
             print(f'{entry["site"]}: {entry["tracks"]} tracks; activity {entry["timings_s"]["activity_s"]:.0f} s', flush=True)
+            save(False)
         else:
             print(f'SDD scene not found at {args.sdd}: skipped')
     total = time.perf_counter() - wall
@@ -171,9 +182,7 @@ def main() -> None:
         hours = '' if entry['hours'] is None else f' {entry["hours"]:g} h'
         print(f'  {entry["site"]}{hours}: {items or "none"}')
     print(f'\ntotal {total:.0f} s')
-    report = {'seed': args.seed, 'hours': hours, 'worlds': worlds, 'total_s': total, 'entries': entries}
-    out = args.out / 'report.json'
-    out.write_text(json.dumps(report, indent=1, default=float))
+    save(True)
     print(f'wrote {out}')
 
 
