@@ -4,6 +4,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from pedsem_ros.evaluation.map_quality import real_scene_truth
 from pedsem_ros.semantics.road_prior import RoadLink, build_road_prior
@@ -95,3 +96,27 @@ def test_real_scene_truth_on_the_fake_scene(tmp_path):
     # walked direction: across the road (|theta| = 90 deg) on the crossing, along it on the road walker
     assert np.nanmedian(np.abs(truth.walked_direction[truth.crossing])) == pytest.approx(np.pi / 2, abs=0.05)
     assert np.nanmedian(np.abs(truth.walked_direction[walked_along])) == pytest.approx(0.0, abs=0.05)
+
+
+def test_real_scene_truth_of_the_bookstore(shared_data):
+    from pedsem_ros.semantics.road_prior import centreline_links_from_mask
+
+    directory = shared_data / 'scenes' / 'sdd_bookstore_video0'
+    if not directory.is_dir():
+        pytest.skip(f'SDD bookstore scene not found at {directory}')
+    scene = load_sdd_scene(directory, 0.5)
+    road = scene.mask('road')
+    links = centreline_links_from_mask(road, scene.geometry, min_branch_length=6.0, control_spacing=2.0,
+                                       min_link_length=3.0)
+    truth = real_scene_truth(scene, build_road_prior(road, scene.geometry, links))
+    walked_road = truth.walked_path & road
+    # people cross the road: a real share of the walked road cells, but not all of them
+    share = truth.crossing.sum() / walked_road.sum()
+    assert 0.05 < share < 0.9
+    assert np.all(road[truth.crossing]) and np.all(scene.mask('sidewalk')[truth.sidewalk])
+    # entrances/exits lie within a cell or so of the labelled road's boundary
+    boundary = road & ~ndimage.binary_erosion(road)
+    rows, cols = np.nonzero(boundary)
+    bx, by = scene.geometry.cell_to_world(rows, cols)
+    d = np.min(np.hypot(truth.ee_points[:, None, 0] - bx[None], truth.ee_points[:, None, 1] - by[None]), axis=1)
+    assert len(truth.ee_points) >= 5 and np.median(d) < 1.0
