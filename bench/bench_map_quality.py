@@ -23,6 +23,7 @@ walked across as crossings, walked labelled sidewalk, clusters of road/non-road 
 
     .venv/bin/python bench/bench_map_quality.py [--worlds campus curves ...] [--hours 10 1] [--quick]
         [--seed 1] [--sdd DIR | --no-sdd] [--out bench/output/map_quality]
+    .venv/bin/python bench/bench_map_quality.py --table-from bench/output/map_quality/report.json
 
 ``--quick`` runs 0.25 h of three worlds and the SDD scene (for development). Figures go to the
 terminal and to ``<out>/report.json``. Nothing here asserts a figure or a time.
@@ -108,7 +109,7 @@ def _prf(figures: dict) -> str:
 
 HEADER = ('| site | h | path vs walked, observed P/R/IoU | path vs walked, all IoU | path vs strips P/R/IoU | '
           'sidewalk P/R/IoU | crossing P/R/IoU | EE cells P/R/IoU | EE points found/true | EE object P | '
-          'EE error m | crossings found | direction med/p90 ° |')
+          'EE error m | crossings found | direction med/p90 ° | on crossings med/p90 ° |')
 
 
 def table_row(entry: dict) -> str:
@@ -116,12 +117,15 @@ def table_row(entry: dict) -> str:
     obs, every = s['observed'], s['all']
     ee = s['ee_objects']['walked']
     strip = _prf(obs['path_strip']) if 'path_strip' in obs else '–'
-    direction = s.get('direction', {'median_deg': math.nan, 'p90_deg': math.nan})
+    none = {'median_deg': math.nan, 'p90_deg': math.nan}
+    direction = s.get('direction', none)
+    on_crossings = s.get('direction_crossings', none)
     hours = '–' if entry['hours'] is None else f'{entry["hours"]:g}'
     return (f'| {entry["site"]} | {hours} | {_prf(obs["path_walked"])} | {_f(every["path_walked"]["iou"])} | {strip} | '
             f'{_prf(obs["sidewalk"])} | {_prf(obs["crossing"])} | {_prf(obs["entrance_exit"])} | '
             f'{ee["matched"]}/{ee["true"]} | {_f(ee["precision"])} ({ee["predicted"]}) | {_f(ee["mean_error_m"])} | '
-            f'{s["crossings_found"]}/{s["crossings_total"]} | {_f(direction["median_deg"], 1)}/{_f(direction["p90_deg"], 1)} |')
+            f'{s["crossings_found"]}/{s["crossings_total"]} | {_f(direction["median_deg"], 1)}/{_f(direction["p90_deg"], 1)} | '
+            f'{_f(on_crossings["median_deg"], 1)}/{_f(on_crossings["p90_deg"], 1)} |')
 
 
 def main() -> None:
@@ -133,7 +137,15 @@ def main() -> None:
     parser.add_argument('--sdd', type=Path, default=DEFAULT_SDD)
     parser.add_argument('--no-sdd', action='store_true')
     parser.add_argument('--out', type=Path, default=Path('bench/output/map_quality'))
+    parser.add_argument('--table-from', type=Path, metavar='REPORT', help='print the table of a report.json and exit')
     args = parser.parse_args()
+    if args.table_from is not None:
+        try:
+            entries = json.loads(args.table_from.read_text())['entries']
+        except (OSError, ValueError, KeyError) as err:
+            parser.error(f'cannot read the report {args.table_from}: {err}')
+        print_table(entries)
+        return
     worlds = args.worlds or (QUICK_WORLDS if args.quick else list_worlds())
     hours = [0.25] if args.quick else args.hours
     unknown = sorted(set(worlds) - set(list_worlds()))
@@ -170,6 +182,14 @@ def main() -> None:
         else:
             print(f'SDD scene not found at {args.sdd}: skipped')
     total = time.perf_counter() - wall
+    print_table(entries)
+    print(f'\ntotal {total:.0f} s')
+    save(True)
+    print(f'wrote {out}')
+
+
+def print_table(entries: list[dict]) -> None:
+    """The one table, and every crossing's share."""
     print()
     print(HEADER)
     print('|' + '---|' * (HEADER.count('|') - 1))
@@ -181,9 +201,6 @@ def main() -> None:
         items = ', '.join(f'{c["id"]} {_f(c["share"])}' for c in found[:12]) + (f', ... ({len(found)} in all)' if len(found) > 12 else '')
         hours = '' if entry['hours'] is None else f' {entry["hours"]:g} h'
         print(f'  {entry["site"]}{hours}: {items or "none"}')
-    print(f'\ntotal {total:.0f} s')
-    save(True)
-    print(f'wrote {out}')
 
 
 if __name__ == '__main__':
