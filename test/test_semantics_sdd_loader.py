@@ -99,7 +99,10 @@ def test_real_scene_truth_on_the_fake_scene(tmp_path):
 
 
 def test_real_scene_truth_of_the_bookstore(shared_data):
-    from pedsem_ros.semantics.road_prior import centreline_links_from_mask
+    try:
+        from pedsem_ros.semantics.centrelines import centreline_links_from_mask
+    except ImportError:  # before centre-line extraction moved out of road_prior (main after the semantics merge)
+        from pedsem_ros.semantics.road_prior import centreline_links_from_mask
 
     directory = shared_data / 'scenes' / 'sdd_bookstore_video0'
     if not directory.is_dir():
