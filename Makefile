@@ -1,5 +1,6 @@
 # pedsem_ros — the two commands of the README:
-#   make test   set up .venv (if needed), lint (ruff, pyproject.toml) and run the whole test suite
+#   make test   set up .venv (if needed), lint (ruff), type-check (mypy; both configured in
+#               pyproject.toml) and run the whole test suite
 #   make demo   set up .venv (if needed) and run the main job on the bundled demo data
 # Set-up is incremental: stamp files record what is installed, so a second run reinstalls nothing.
 
@@ -42,6 +43,7 @@ setup: $(VENV)/.pkg-installed
 
 test: setup
 	$(VENV)/bin/ruff check --no-cache pedsem_ros test bench
+	$(VENV)/bin/mypy
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 demo: setup

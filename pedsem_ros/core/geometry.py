@@ -10,6 +10,9 @@ import dataclasses
 import math
 
 import numpy as np
+import numpy.typing as npt
+
+from .arrays import BoolArray, FloatArray, IntArray
 
 __all__ = [
     'wrap_angle', 'angle_difference',
@@ -20,11 +23,13 @@ __all__ = [
 ]
 
 
-def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
+def wrap_angle(angle: npt.ArrayLike) -> FloatArray | float:
     """Wrap angles (rad) into (-pi, pi]."""
-    if type(angle) is float:  # one Python float (a pose per message): the same arithmetic, without numpy
+    # One Python float (a pose per message): the same arithmetic, without numpy. Exactly float:
+    # np.float64, a subclass, takes the numpy path (isinstance is there for the type checker).
+    if isinstance(angle, float) and type(angle) is float:
         return math.pi - (math.pi - angle) % (2.0 * math.pi)   # float % is numpy's mod, bit for bit
-    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
+    wrapped: FloatArray = np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 
 
@@ -34,42 +39,44 @@ def _wrap_scalar(angle: float) -> float:
     return math.pi if wrapped == -math.pi else wrapped
 
 
-def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray | float:
+def angle_difference(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray | float:
     """Signed smallest difference ``a - b`` in (-pi, pi] (rad)."""
     return wrap_angle(np.asarray(a) - np.asarray(b))
 
 
-def axial_angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
+def axial_angle_difference(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     """Acute angle between two undirected lines given by their angles (rad), in [0, pi/2]."""
-    difference = np.mod(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64), math.pi)
-    return np.minimum(difference, math.pi - difference)
+    difference: FloatArray = np.mod(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64), math.pi)
+    acute: FloatArray = np.minimum(difference, math.pi - difference)
+    return acute
 
 
-def normalize_quaternion(q: np.ndarray) -> np.ndarray:
+def normalize_quaternion(q: npt.ArrayLike) -> FloatArray:
     """Unit quaternion(s); raises ``ValueError`` on a zero or non-finite quaternion."""
-    q = np.asarray(q, dtype=np.float64)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    quaternion = np.asarray(q, dtype=np.float64)
+    norm = np.linalg.norm(quaternion, axis=-1, keepdims=True)
     if not np.all(np.isfinite(norm)) or np.any(norm < 1e-12):
         raise ValueError('quaternion has zero or non-finite norm')
-    return q / norm
+    unit: FloatArray = quaternion / norm
+    return unit
 
 
-def yaw_to_quaternion(yaw: np.ndarray | float) -> np.ndarray:
+def yaw_to_quaternion(yaw: npt.ArrayLike) -> FloatArray:
     """Rotation about +z by ``yaw`` (rad) -> quaternion(s) ``(..., 4)``."""
     half = 0.5 * np.asarray(yaw, dtype=np.float64)
     zeros = np.zeros_like(half)
     return np.stack([zeros, zeros, np.sin(half), np.cos(half)], axis=-1)
 
 
-def quaternion_to_yaw(q: np.ndarray) -> np.ndarray | float:
+def quaternion_to_yaw(q: npt.ArrayLike) -> FloatArray | float:
     """Yaw (rad, in (-pi, pi]) of quaternion(s): the heading of the rotated x axis in the xy plane."""
-    q = np.asarray(q, dtype=np.float64)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    quaternion = np.asarray(q, dtype=np.float64)
+    x, y, z, w = quaternion[..., 0], quaternion[..., 1], quaternion[..., 2], quaternion[..., 3]
     yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return wrap_angle(yaw)
 
 
-def rpy_to_quaternion(roll: float | np.ndarray, pitch: float | np.ndarray, yaw: float | np.ndarray) -> np.ndarray:
+def rpy_to_quaternion(roll: npt.ArrayLike, pitch: npt.ArrayLike, yaw: npt.ArrayLike) -> FloatArray:
     """Fixed-axis roll, pitch, yaw (rad) -> quaternion(s) ``(..., 4)``."""
     cr, sr = np.cos(0.5 * np.asarray(roll)), np.sin(0.5 * np.asarray(roll))
     cp, sp = np.cos(0.5 * np.asarray(pitch)), np.sin(0.5 * np.asarray(pitch))
@@ -82,21 +89,21 @@ def rpy_to_quaternion(roll: float | np.ndarray, pitch: float | np.ndarray, yaw: 
     ], axis=-1)
 
 
-def quaternion_to_rpy(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def quaternion_to_rpy(q: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Quaternion(s) -> fixed-axis ``(roll, pitch, yaw)`` (rad)."""
-    q = normalize_quaternion(q)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    unit = normalize_quaternion(q)
+    x, y, z, w = unit[..., 0], unit[..., 1], unit[..., 2], unit[..., 3]
+    roll: FloatArray = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch: FloatArray = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw: FloatArray = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return roll, pitch, yaw
 
 
-def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
+def quaternion_to_matrix(q: npt.ArrayLike) -> FloatArray:
     """Unit quaternion(s) -> rotation matrices ``(..., 3, 3)``."""
-    q = normalize_quaternion(q)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    m = np.empty(q.shape[:-1] + (3, 3))
+    unit = normalize_quaternion(q)
+    x, y, z, w = unit[..., 0], unit[..., 1], unit[..., 2], unit[..., 3]
+    m = np.empty(unit.shape[:-1] + (3, 3))
     m[..., 0, 0] = 1 - 2 * (y * y + z * z)
     m[..., 0, 1] = 2 * (x * y - z * w)
     m[..., 0, 2] = 2 * (x * z + y * w)
@@ -109,9 +116,9 @@ def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
     return m
 
 
-def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
+def matrix_to_quaternion(matrix: npt.ArrayLike) -> FloatArray:
     """Rotation matrix ``(3, 3)`` -> unit quaternion with ``w >= 0`` (Shepperd's method)."""
-    m = np.asarray(m, dtype=np.float64)
+    m = np.asarray(matrix, dtype=np.float64)
     if m.shape != (3, 3):
         raise ValueError(f'expected a 3x3 rotation matrix, got shape {m.shape}')
     trace = m[0, 0] + m[1, 1] + m[2, 2]
@@ -127,16 +134,16 @@ def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     else:
         s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
         q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    q = normalize_quaternion(np.array(q))
-    return -q if q[3] < 0 else q
+    unit = normalize_quaternion(np.array(q))
+    return -unit if unit[3] < 0 else unit
 
 
-def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def quaternion_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     """Hamilton product ``a ⊗ b`` (apply ``b`` first, then ``a``)."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    qa = np.asarray(a, dtype=np.float64)
+    qb = np.asarray(b, dtype=np.float64)
+    ax, ay, az, aw = qa[..., 0], qa[..., 1], qa[..., 2], qa[..., 3]
+    bx, by, bz, bw = qb[..., 0], qb[..., 1], qb[..., 2], qb[..., 3]
     return np.stack([
         aw * bx + ax * bw + ay * bz - az * by,
         aw * by - ax * bz + ay * bw + az * bx,
@@ -145,23 +152,23 @@ def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ], axis=-1)
 
 
-def quaternion_conjugate(q: np.ndarray) -> np.ndarray:
+def quaternion_conjugate(q: npt.ArrayLike) -> FloatArray:
     """Inverse of unit quaternion(s)."""
-    q = np.asarray(q, dtype=np.float64)
-    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+    conjugate: FloatArray = np.asarray(q, dtype=np.float64) * np.array([-1.0, -1.0, -1.0, 1.0])
+    return conjugate
 
 
-def quaternion_slerp(q0: np.ndarray, q1: np.ndarray, fraction: np.ndarray | float) -> np.ndarray:
+def quaternion_slerp(q0: npt.ArrayLike, q1: npt.ArrayLike, fraction: npt.ArrayLike) -> FloatArray:
     """Spherical linear interpolation from ``q0`` (fraction 0) to ``q1`` (fraction 1), shortest arc.
 
     Vectorised over leading dimensions; falls back to normalised linear interpolation for
     nearly identical rotations, where slerp is numerically ill-conditioned.
     """
-    q0 = normalize_quaternion(q0)
-    q1 = normalize_quaternion(q1)
+    start = normalize_quaternion(q0)
+    end = normalize_quaternion(q1)
     s = np.asarray(fraction, dtype=np.float64)[..., None]
-    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
-    q1 = np.where(dot < 0.0, -q1, q1)
+    dot = np.sum(start * end, axis=-1, keepdims=True)
+    end = np.where(dot < 0.0, -end, end)
     dot = np.abs(dot)
     theta = np.arccos(np.clip(dot, -1.0, 1.0))
     sin_theta = np.sin(theta)
@@ -169,7 +176,7 @@ def quaternion_slerp(q0: np.ndarray, q1: np.ndarray, fraction: np.ndarray | floa
     safe = np.where(close, 1.0, sin_theta)
     w0 = np.where(close, 1.0 - s, np.sin((1.0 - s) * theta) / safe)
     w1 = np.where(close, s, np.sin(s * theta) / safe)
-    return normalize_quaternion(w0 * q0 + w1 * q1)
+    return normalize_quaternion(w0 * start + w1 * end)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,21 +206,22 @@ class Pose2D:
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return Pose2D(-(c * self.x + s * self.y), s * self.x - c * self.y, -self.yaw)
 
-    def rotation(self) -> np.ndarray:
+    def rotation(self) -> FloatArray:
         """2x2 rotation matrix of the yaw."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return np.array([[c, -s], [s, c]])
 
-    def apply(self, points: np.ndarray) -> np.ndarray:
+    def apply(self, points: npt.ArrayLike) -> FloatArray:
         """Points ``(n, 2)`` in the child frame -> the parent frame."""
-        points = np.asarray(points, dtype=np.float64)
-        return points @ self.rotation().T + np.array([self.x, self.y])
+        parent: FloatArray = np.asarray(points, dtype=np.float64) @ self.rotation().T + np.array([self.x, self.y])
+        return parent
 
-    def rotate(self, vectors: np.ndarray) -> np.ndarray:
+    def rotate(self, vectors: npt.ArrayLike) -> FloatArray:
         """Free vectors (velocities) ``(n, 2)``: rotation only."""
-        return np.asarray(vectors, dtype=np.float64) @ self.rotation().T
+        rotated: FloatArray = np.asarray(vectors, dtype=np.float64) @ self.rotation().T
+        return rotated
 
-    def as_matrix(self) -> np.ndarray:
+    def as_matrix(self) -> FloatArray:
         """3x3 homogeneous matrix."""
         m = np.eye(3)
         m[:2, :2] = self.rotation()
@@ -221,8 +229,9 @@ class Pose2D:
         return m
 
     @classmethod
-    def from_matrix(cls, m: np.ndarray) -> Pose2D:
-        m = np.asarray(m, dtype=np.float64)
+    def from_matrix(cls, matrix: npt.ArrayLike) -> Pose2D:
+        """From a 3x3 homogeneous matrix."""
+        m = np.asarray(matrix, dtype=np.float64)
         return cls(m[0, 2], m[1, 2], math.atan2(m[1, 0], m[0, 0]))
 
     def distance_to(self, other: Pose2D) -> float:
@@ -234,11 +243,14 @@ class Pose2D:
 class Transform3D:
     """A rigid transform: the pose of a child frame in a parent frame.
 
-    ``translation`` is ``(3,)`` metres; ``rotation`` a unit quaternion ``(x, y, z, w)``.
+    ``translation`` is ``(3,)`` metres; ``rotation`` a unit quaternion ``(x, y, z, w)``. Both are
+    converted to float64 arrays (any array-like is accepted).
     """
 
-    translation: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-    rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+    translation: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    rotation: FloatArray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+    # The rotation matrix, made once in __post_init__: transforms are built once and applied per message.
+    _matrix: FloatArray = dataclasses.field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.translation, dtype=np.float64).reshape(3)
@@ -246,13 +258,12 @@ class Transform3D:
             raise ValueError('translation must be finite')
         object.__setattr__(self, 'translation', t)
         object.__setattr__(self, 'rotation', normalize_quaternion(np.asarray(self.rotation).reshape(4)))
-        # The rotation matrix, made once: transforms are built once and applied per message.
         matrix = quaternion_to_matrix(self.rotation)
         matrix.flags.writeable = False
         object.__setattr__(self, '_matrix', matrix)
 
     @classmethod
-    def from_xyz_rpy(cls, values: list[float] | np.ndarray) -> Transform3D:
+    def from_xyz_rpy(cls, values: npt.ArrayLike) -> Transform3D:
         """From ``[x, y, z, roll, pitch, yaw]`` (m, rad), the extrinsic parameter convention."""
         v = np.asarray(values, dtype=np.float64).reshape(-1)
         if v.size != 6:
@@ -261,9 +272,10 @@ class Transform3D:
 
     @classmethod
     def from_pose2d(cls, pose: Pose2D, z: float = 0.0) -> Transform3D:
+        """The planar pose at height ``z`` (m)."""
         return cls(np.array([pose.x, pose.y, z]), yaw_to_quaternion(pose.yaw))
 
-    def matrix(self) -> np.ndarray:
+    def matrix(self) -> FloatArray:
         """3x3 rotation matrix (read-only)."""
         return self._matrix
 
@@ -275,19 +287,20 @@ class Transform3D:
         r_inv = quaternion_conjugate(self.rotation)
         return Transform3D(-(self._matrix.T @ self.translation), r_inv)
 
-    def apply(self, points: np.ndarray) -> np.ndarray:
+    def apply(self, points: npt.ArrayLike) -> FloatArray:
         """Points ``(n, 3)`` in the child frame -> the parent frame."""
-        return np.asarray(points, dtype=np.float64) @ self.matrix().T + self.translation
+        parent: FloatArray = np.asarray(points, dtype=np.float64) @ self.matrix().T + self.translation
+        return parent
 
     def to_pose2d(self) -> Pose2D:
         """Projection onto the ground plane: position x, y and the yaw of the rotated x axis."""
         return Pose2D(self.translation[0], self.translation[1], float(quaternion_to_yaw(self.rotation)))
 
 
-_UPPER: dict[int, np.ndarray] = {}
+_UPPER: dict[int, BoolArray] = {}
 
 
-def _upper_triangle(n: int) -> np.ndarray:
+def _upper_triangle(n: int) -> BoolArray:
     """(n, n) boolean mask of i < j, cached for the small sizes that recur every scan."""
     mask = _UPPER.get(n)
     if mask is None:
@@ -297,8 +310,8 @@ def _upper_triangle(n: int) -> np.ndarray:
     return mask
 
 
-def close_pairs(xy: np.ndarray, radius: float, inclusive: bool = False,
-                allowed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def close_pairs(xy: FloatArray, radius: float, inclusive: bool = False,
+                allowed: BoolArray | None = None) -> tuple[IntArray, IntArray, FloatArray]:
     """Pairs ``i < j`` of the points ``xy`` (n, 2) closer than ``radius`` (at most, if inclusive).
 
     allowed: optional (n, n) boolean mask of the pairs that may be reported. Returns

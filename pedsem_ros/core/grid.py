@@ -22,7 +22,10 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import yaml
+
+from .arrays import BoolArray, Float32Array, FloatArray, Int8Array, IntArray, UInt8Array
 
 __all__ = [
     'GridGeometry', 'GridMap', 'MapFileError',
@@ -87,31 +90,33 @@ class GridGeometry:
                 self.origin_x + self.width * self.resolution,
                 self.origin_y + self.height * self.resolution)
 
-    def world_to_cell(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    def world_to_cell(self, x: npt.ArrayLike, y: npt.ArrayLike) -> tuple[IntArray, IntArray]:
         """Metres -> integer ``(row, col)`` of the containing cell (may lie outside the grid)."""
         col = np.floor((np.asarray(x, dtype=np.float64) - self.origin_x) / self.resolution).astype(np.int64)
         row = np.floor((np.asarray(y, dtype=np.float64) - self.origin_y) / self.resolution).astype(np.int64)
         return row, col
 
-    def cell_to_world(self, row: np.ndarray | int, col: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
+    def cell_to_world(self, row: npt.ArrayLike, col: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Integer ``(row, col)`` -> metres of the cell centre."""
         x = self.origin_x + (np.asarray(col, dtype=np.float64) + 0.5) * self.resolution
         y = self.origin_y + (np.asarray(row, dtype=np.float64) + 0.5) * self.resolution
         return x, y
 
-    def in_bounds(self, row: np.ndarray, col: np.ndarray) -> np.ndarray:
+    def in_bounds(self, row: npt.ArrayLike, col: npt.ArrayLike) -> BoolArray:
         """Boolean mask of the ``(row, col)`` pairs that lie inside the grid."""
-        row = np.asarray(row)
-        col = np.asarray(col)
-        return (row >= 0) & (row < self.height) & (col >= 0) & (col < self.width)
+        rows = np.asarray(row)
+        cols = np.asarray(col)
+        inside: BoolArray = (rows >= 0) & (rows < self.height) & (cols >= 0) & (cols < self.width)
+        return inside
 
-    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+    def cell_centres(self) -> tuple[FloatArray, FloatArray]:
         """Cell-centre coordinates ``(X, Y)``, each of shape ``(height, width)``, metres."""
         xs = self.origin_x + (np.arange(self.width) + 0.5) * self.resolution
         ys = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
-        return np.meshgrid(xs, ys)
+        x, y = np.meshgrid(xs, ys)
+        return x, y
 
-    def cell_centres_flat(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+    def cell_centres_flat(self, start: int = 0, stop: int | None = None) -> FloatArray:
         """Centres of the cells with flat (row-major) index in ``[start, stop)`` as ``(n, 2)``."""
         stop = self.size if stop is None else min(stop, self.size)
         flat = np.arange(start, stop)
@@ -135,18 +140,18 @@ class GridMap:
     (3, 4)
     """
 
-    def __init__(self, geometry: GridGeometry, layers: Mapping[str, np.ndarray] | None = None) -> None:
+    def __init__(self, geometry: GridGeometry, layers: Mapping[str, npt.ArrayLike] | None = None) -> None:
         self.geometry = geometry
-        self._layers: dict[str, np.ndarray] = {}
+        self._layers: dict[str, Float32Array] = {}
         for name, values in (layers or {}).items():
             self[name] = values
 
-    def add_layer(self, name: str, fill: float = np.nan) -> np.ndarray:
+    def add_layer(self, name: str, fill: float = np.nan) -> Float32Array:
         """Create (or reset) layer ``name`` filled with ``fill`` and return it."""
         self._layers[name] = np.full(self.geometry.shape, fill, dtype=np.float32)
         return self._layers[name]
 
-    def __setitem__(self, name: str, values: np.ndarray) -> None:
+    def __setitem__(self, name: str, values: npt.ArrayLike) -> None:
         if not name or not isinstance(name, str):
             raise ValueError(f'layer name must be a non-empty string, got {name!r}')
         array = np.asarray(values)
@@ -154,7 +159,7 @@ class GridMap:
             raise ValueError(f'layer {name!r} has shape {array.shape}, grid is {self.geometry.shape}')
         self._layers[name] = np.ascontiguousarray(array, dtype=np.float32)
 
-    def __getitem__(self, name: str) -> np.ndarray:
+    def __getitem__(self, name: str) -> Float32Array:
         try:
             return self._layers[name]
         except KeyError:
@@ -173,7 +178,7 @@ class GridMap:
     def layer_names(self) -> list[str]:
         return list(self._layers)
 
-    def sample(self, name: str, x: np.ndarray, y: np.ndarray, fill: float = np.nan) -> np.ndarray:
+    def sample(self, name: str, x: npt.ArrayLike, y: npt.ArrayLike, fill: float = np.nan) -> Float32Array:
         """Values of layer ``name`` at world points (``fill`` outside the grid)."""
         row, col = self.geometry.world_to_cell(x, y)
         inside = self.geometry.in_bounds(row, col)
@@ -182,7 +187,7 @@ class GridMap:
         return out
 
     # ---- compressed npz -------------------------------------------------------------------
-    def save_npz(self, path: str | os.PathLike) -> Path:
+    def save_npz(self, path: str | os.PathLike[str]) -> Path:
         """Write all layers and the geometry to a compressed ``.npz`` (atomically)."""
         path = Path(path)
         g = self.geometry
@@ -190,12 +195,12 @@ class GridMap:
         arrays = {f'layer__{n}': a for n, a in self._layers.items()}
         tmp = path.with_name(path.name + '.tmp')
         with open(tmp, 'wb') as f:
-            np.savez_compressed(f, __geometry__=meta, __frame_id__=np.array(g.frame_id), **arrays)
+            np.savez_compressed(f, __geometry__=meta, __frame_id__=np.array(g.frame_id), allow_pickle=False, **arrays)
         os.replace(tmp, path)
         return path
 
     @classmethod
-    def load_npz(cls, path: str | os.PathLike) -> GridMap:
+    def load_npz(cls, path: str | os.PathLike[str]) -> GridMap:
         """Read a grid written by :meth:`save_npz`."""
         try:
             with np.load(path, allow_pickle=False) as data:
@@ -219,7 +224,7 @@ class GridMap:
 _PGM_OCCUPIED, _PGM_FREE, _PGM_UNKNOWN = 0, 254, 205
 
 
-def probability_to_occupancy(probability: np.ndarray) -> np.ndarray:
+def probability_to_occupancy(probability: npt.ArrayLike) -> Int8Array:
     """Probabilities in [0, 1] (NaN = unknown) -> int8 occupancy values 0..100 (-1 unknown)."""
     p = np.asarray(probability, dtype=np.float64)
     out = np.full(p.shape, OCC_UNKNOWN, dtype=np.int8)
@@ -228,14 +233,14 @@ def probability_to_occupancy(probability: np.ndarray) -> np.ndarray:
     return out
 
 
-def _write_pgm(path: Path, image: np.ndarray) -> None:
+def _write_pgm(path: Path, image: UInt8Array) -> None:
     header = f'P5\n# pedsem_ros\n{image.shape[1]} {image.shape[0]}\n255\n'.encode('ascii')
     with open(path, 'wb') as f:
         f.write(header)
         f.write(np.ascontiguousarray(image, dtype=np.uint8).tobytes())
 
 
-def _read_pgm(path: Path) -> np.ndarray:
+def _read_pgm(path: Path) -> UInt8Array:
     try:
         data = path.read_bytes()
     except OSError as err:
@@ -270,7 +275,7 @@ def _read_pgm(path: Path) -> np.ndarray:
     return pixels[:width * height].reshape(height, width)
 
 
-def save_map_server(yaml_path: str | os.PathLike, occupancy: np.ndarray, geometry: GridGeometry,
+def save_map_server(yaml_path: str | os.PathLike[str], occupancy: npt.ArrayLike, geometry: GridGeometry,
                     mode: str = 'trinary') -> Path:
     """Write int8 occupancy values (0..100, -1 unknown) as a map_server PGM + YAML pair.
 
@@ -310,7 +315,7 @@ def save_map_server(yaml_path: str | os.PathLike, occupancy: np.ndarray, geometr
     return yaml_path
 
 
-def load_map_server(yaml_path: str | os.PathLike, frame_id: str = 'map') -> tuple[np.ndarray, GridGeometry]:
+def load_map_server(yaml_path: str | os.PathLike[str], frame_id: str = 'map') -> tuple[Int8Array, GridGeometry]:
     """Read a map_server PGM + YAML pair -> (int8 occupancy ``(height, width)``, geometry).
 
     Supports ``trinary``, ``scale`` and ``raw`` modes and ``negate``. A map origin with a

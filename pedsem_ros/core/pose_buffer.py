@@ -19,7 +19,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
+from .arrays import FloatArray, IntArray
 from .geometry import Pose2D, Transform3D, normalize_quaternion, quaternion_slerp
 
 __all__ = ['PoseBuffer', 'PlanarPoseBuffer', 'ExtrapolationError', 'PoseBufferError']
@@ -57,7 +59,7 @@ class _StampedRows:
         return self._n
 
     @property
-    def _rows(self) -> np.ndarray:
+    def _rows(self) -> FloatArray:
         return self._data[self._start:self._start + self._n]
 
     @property
@@ -115,20 +117,20 @@ class _StampedRows:
         """True if a lookup at ``stamp`` (s) would succeed."""
         if not self._n:
             return False
-        return (self._data[self._start, 0] - self.max_extrapolation <= stamp
-                <= self._data[self._start + self._n - 1, 0] + self.max_extrapolation)
+        return bool(self._data[self._start, 0] - self.max_extrapolation <= stamp
+                    <= self._data[self._start + self._n - 1, 0] + self.max_extrapolation)
 
-    def _check(self, stamps: np.ndarray) -> None:
-        if not self._n:
-            raise ExtrapolationError('the pose buffer is empty')
+    def _check(self, stamps: FloatArray) -> None:
         first, last = self.oldest, self.newest
+        if first is None or last is None:
+            raise ExtrapolationError('the pose buffer is empty')
         lo, hi = first - self.max_extrapolation, last + self.max_extrapolation
         bad = ~np.isfinite(stamps) | (stamps < lo) | (stamps > hi)
         if np.any(bad):
             raise ExtrapolationError(f'cannot look up t={float(stamps[bad][0]):.3f}: buffer spans '
                                      f'[{first:.3f}, {last:.3f}] (tolerance {self.max_extrapolation} s)')
 
-    def _bracket(self, stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _bracket(self, stamps: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
         """Row indices ``(lower, upper)`` into ``_rows`` and fractions in [0, 1] (checked stamps)."""
         n, times = self._n, self._rows[:, 0]
         if n == 1:
@@ -196,17 +198,17 @@ class PoseBuffer(_StampedRows):
             self._check(np.array([stamp], dtype=np.float64))
         a, b, f = self._neighbours(stamp)
         translation = [a[k] + f * (b[k] - a[k]) for k in (1, 2, 3)]
-        return Transform3D(translation, _slerp_scalar(a[4:8], b[4:8], f))
+        return Transform3D(np.array(translation), np.array(_slerp_scalar(a[4:8], b[4:8], f)))
 
     def lookup_pose2d(self, stamp: float) -> Pose2D:
         """Interpolated pose at ``stamp``, projected onto the ground plane."""
         return self.lookup(stamp).to_pose2d()
 
-    def lookup_many(self, stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def lookup_many(self, stamps: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Vectorised lookup: ``(n,)`` stamps -> translations ``(n, 3)`` and quaternions ``(n, 4)``."""
-        stamps = np.asarray(stamps, dtype=np.float64).reshape(-1)
-        self._check(stamps)
-        lower, upper, fraction = self._bracket(stamps)
+        times = np.asarray(stamps, dtype=np.float64).reshape(-1)
+        self._check(times)
+        lower, upper, fraction = self._bracket(times)
         d = self._rows
         t_out = d[lower, 1:4] + fraction[:, None] * (d[upper, 1:4] - d[lower, 1:4])
         r_out = quaternion_slerp(d[lower, 4:8], d[upper, 4:8], fraction)
@@ -235,11 +237,11 @@ class PlanarPoseBuffer(_StampedRows):
 
     lookup_pose2d = lookup
 
-    def lookup_many(self, stamps: np.ndarray) -> np.ndarray:
+    def lookup_many(self, stamps: npt.ArrayLike) -> FloatArray:
         """Vectorised lookup: ``(n,)`` stamps -> ``(n, 3)`` rows of ``x, y, yaw``."""
-        stamps = np.asarray(stamps, dtype=np.float64).reshape(-1)
-        self._check(stamps)
-        lower, upper, fraction = self._bracket(stamps)
+        times = np.asarray(stamps, dtype=np.float64).reshape(-1)
+        self._check(times)
+        lower, upper, fraction = self._bracket(times)
         d = self._rows
         xy = d[lower, 1:3] + fraction[:, None] * (d[upper, 1:3] - d[lower, 1:3])
         turn = np.remainder(d[upper, 3] - d[lower, 3] + np.pi, 2.0 * np.pi) - np.pi

@@ -76,7 +76,7 @@ def serve(conn: Connection) -> None:
         conn.send(results)
 
 
-def start_process(name: str) -> tuple[subprocess.Popen, Connection, int]:
+def start_process(name: str) -> tuple[subprocess.Popen[bytes], Connection, int]:
     """Start one helper interpreter: its process, the parent's end of the job pipe, and the
     write end of its life line (closing it, or the parent's death, ends the helper)."""
     parent_sock, child_sock = socket.socketpair()
@@ -107,12 +107,12 @@ class HelperProcess:
     ``make_handler``, ``args`` and the jobs must be picklable (importable functions).
     """
 
-    def __init__(self, make_handler: Callable[..., Callable[[Any], Any]], args: tuple,
+    def __init__(self, make_handler: Callable[..., Callable[[Any], Any]], args: tuple[Any, ...],
                  on_result: Callable[[Any, BaseException | None], None], on_lost: Callable[[int, str], None],
                  *, name: str, max_batch: int = 1) -> None:
         self.name = name
         self.max_batch = int(max_batch)
-        self.process: subprocess.Popen | None = None
+        self.process: subprocess.Popen[bytes] | None = None
         self._handler = (make_handler, args)
         self._on_result = on_result
         self._on_lost = on_lost
@@ -130,7 +130,7 @@ class HelperProcess:
         # jobs submitted meanwhile wait in the outbox), then pickles and writes the jobs: a
         # large job fills the pipe, and the write then waits until the helper reads it, which
         # the caller must not. The reader thread starts once the pipe exists.
-        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._outbox: queue.SimpleQueue[Any] = queue.SimpleQueue()   # jobs; None ends the sender
         self._reader = threading.Thread(target=self._read, name=f'{name} results', daemon=True)
         self._sender = threading.Thread(target=self._send, name=f'{name} jobs', daemon=True)
         self._sender.start()
@@ -284,7 +284,9 @@ class HelperProcess:
         """Wait for the process (if ``wait_first``), then SIGTERM, then SIGKILL, ``timeout`` s each."""
         if self.process is None:
             return
-        steps = ([lambda: None] if wait_first else []) + [self.process.terminate, self.process.kill]
+        steps: list[Callable[[], None]] = [self.process.terminate, self.process.kill]
+        if wait_first:
+            steps.insert(0, lambda: None)
         for step in steps:
             step()
             try:

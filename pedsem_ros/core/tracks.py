@@ -11,6 +11,9 @@ import dataclasses
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+import numpy.typing as npt
+
+from .arrays import FloatArray, RecordArray
 
 __all__ = ['Track', 'COMPLETED_TRACK_DTYPE', 'tracks_to_points', 'points_to_tracks']
 
@@ -40,9 +43,9 @@ class Track:
     """
 
     track_id: int
-    t: np.ndarray
-    xy: np.ndarray
-    v: np.ndarray
+    t: FloatArray
+    xy: FloatArray
+    v: FloatArray
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=np.float64).reshape(-1)
@@ -56,14 +59,16 @@ class Track:
         return len(self.t)
 
     @property
-    def speed(self) -> np.ndarray:
+    def speed(self) -> FloatArray:
         """Speed at each observation, m/s."""
-        return np.hypot(self.v[:, 0], self.v[:, 1])
+        speed: FloatArray = np.hypot(self.v[:, 0], self.v[:, 1])
+        return speed
 
     @property
-    def heading(self) -> np.ndarray:
+    def heading(self) -> FloatArray:
         """Moving direction at each observation, rad in (-pi, pi]."""
-        return np.arctan2(self.v[:, 1], self.v[:, 0])
+        heading: FloatArray = np.arctan2(self.v[:, 1], self.v[:, 0])
+        return heading
 
     @property
     def duration(self) -> float:
@@ -71,20 +76,22 @@ class Track:
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 
     @classmethod
-    def from_positions(cls, track_id: int, t: np.ndarray, xy: np.ndarray) -> Track:
-        """Build a track from timed positions, with velocities by central differences."""
-        t = np.asarray(t, dtype=np.float64)
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        if len(t) >= 2:
-            v = np.gradient(xy, t, axis=0)
+    def from_positions(cls, track_id: int, t: npt.ArrayLike, xy: npt.ArrayLike) -> Track:
+        """Build a track from timed positions (s, m), with velocities by central differences."""
+        times = np.asarray(t, dtype=np.float64)
+        positions = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        v: FloatArray
+        if len(times) >= 2:
+            # One axis asked, one array returned: numpy's stubs type the result as a tuple.
+            v = np.gradient(positions, times, axis=0)  # type: ignore[assignment]
         else:
-            v = np.zeros_like(xy)
-        return cls(track_id, t, xy, v)
+            v = np.zeros_like(positions)
+        return cls(track_id, times, positions, v)
 
 
-def tracks_to_points(tracks: Iterable[Track]) -> np.ndarray:
+def tracks_to_points(tracks: Iterable[Track]) -> RecordArray:
     """Tracks -> one :data:`COMPLETED_TRACK_DTYPE` array, rows grouped by track, in time order."""
-    parts = []
+    parts: list[RecordArray] = []
     for track in tracks:
         rows = np.empty(len(track), dtype=COMPLETED_TRACK_DTYPE)
         rows['track_id'] = track.track_id
@@ -101,10 +108,10 @@ def tracks_to_points(tracks: Iterable[Track]) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def points_to_tracks(points: np.ndarray) -> list[Track]:
+def points_to_tracks(points: npt.ArrayLike) -> list[Track]:
     """Inverse of :func:`tracks_to_points`: group rows by ``track_id`` (sorted by time within a track)."""
     points = np.asarray(points)
-    missing = set(COMPLETED_TRACK_DTYPE.names) - set(points.dtype.names or ())
+    missing = set(COMPLETED_TRACK_DTYPE.names or ()) - set(points.dtype.names or ())
     if missing - {'speed', 'heading'}:
         raise ValueError(f'completed-track points lack fields {sorted(missing)}')
     if points.size == 0:
