@@ -25,7 +25,7 @@ from __future__ import annotations
 import functools
 import struct
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -59,7 +59,7 @@ class PointField(NamedTuple):
     name: str
     offset: int
     datatype: int
-    count: int
+    count: int  # type: ignore[assignment]  # the message's field name; it shadows tuple.count on purpose
 
 
 class PointCloud2(NamedTuple):
@@ -179,10 +179,14 @@ _SCAN_GEOMETRY = {'<': struct.Struct('<7f'), '>': struct.Struct('>7f')}    # ang
 _CAMERA_TAIL = {'<': struct.Struct('<6I?'), '>': struct.Struct('>6I?')}    # binning x y, roi
 
 
+_ByteOrder = Literal['<', '>']
+
+
 class _Reader:
     """A cursor over CDR bytes; alignment is relative to the end of the 4-byte encapsulation."""
 
     __slots__ = ('buf', 'pos', 'order')
+    order: _ByteOrder
 
     def __init__(self, data: bytes | memoryview) -> None:
         buf = memoryview(data).cast('B') if not isinstance(data, bytes) else memoryview(data)
@@ -198,7 +202,7 @@ class _Reader:
         self.buf = buf
         self.pos = 4
 
-    def unpack(self, fmt: dict[str, struct.Struct], align: int) -> tuple:
+    def unpack(self, fmt: dict[str, struct.Struct], align: int) -> tuple[Any, ...]:
         self.pos += -(self.pos - 4) % align
         s = fmt[self.order]
         try:
@@ -317,10 +321,11 @@ def decode_laserscan(data: bytes | memoryview) -> LaserScan:
     """Serialized ``sensor_msgs/LaserScan`` -> :class:`LaserScan` view (``ranges`` share the bytes)."""
     r = _Reader(data)
     header = r.header()
-    geometry = r.unpack(_SCAN_GEOMETRY, 4)
+    angle_min, angle_max, angle_increment, time_increment, scan_time, range_min, range_max = r.unpack(_SCAN_GEOMETRY, 4)
     ranges = r.array('f', 4)
     intensities = r.array('f', 4)
-    return LaserScan(header, *geometry, ranges, intensities)
+    return LaserScan(header, angle_min, angle_max, angle_increment, time_increment, scan_time, range_min, range_max,
+                     ranges, intensities)
 
 
 def decode_compressed_image(data: bytes | memoryview) -> CompressedImage:

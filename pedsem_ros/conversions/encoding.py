@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any, TypeAlias
 
 import numpy as np
+import numpy.typing as npt
+from builtin_interfaces.msg import Time as TimeMsg
 from sensor_msgs.msg import PointCloud2
 
+from ..core.arrays import FloatArray, RecordArray
 from ..core.grid import GridGeometry, GridMap
 from ..core.records import (
     CAMERA_NO_VERDICT,
@@ -46,21 +50,34 @@ class EncodingError(ValueError):
 
 #: What the encoders return: a message, or with ``serialized=True`` the CDR bytes a publisher sends
 #: as they are (no Python message object is built; ``Publisher.publish`` takes either).
-Encoded = PointCloud2 | bytes
+Encoded: TypeAlias = PointCloud2 | bytes
 
 
 @functools.lru_cache(maxsize=16)
-def _cdr_layout(dtype: np.dtype) -> tuple[tuple[tuple[str, int, int, int], ...], int]:
+def _cdr_layout(dtype: np.dtype[np.void]) -> tuple[tuple[tuple[str, int, int, int], ...], int]:
     fields, point_step, _ = dtype_to_fields(dtype)
     return field_tuples(fields), point_step
 
 
-def _encode(points: np.ndarray, dtype: np.dtype, frame_id: str, stamp, serialized: bool = False) -> Encoded:
-    points = np.asarray(points)
+def _names(dtype: np.dtype[Any]) -> tuple[str, ...]:
+    """Field names of a structured dtype (none for a plain one)."""
+    return dtype.names or ()
+
+
+def _field_type(dtype: np.dtype[Any], name: str) -> np.dtype[Any]:
+    """The type of field ``name`` of a structured dtype that has it."""
+    fields = dtype.fields
+    assert fields is not None
+    return fields[name][0]
+
+
+def _encode(rows: npt.ArrayLike, dtype: np.dtype[np.void], frame_id: str, stamp: TimeMsg | None,
+            serialized: bool = False) -> Encoded:
+    points = np.asarray(rows)
     if points.dtype != dtype:
         try:
             packed = np.zeros(points.shape, dtype=dtype)
-            for name in dtype.names:
+            for name in _names(dtype):
                 packed[name] = points[name]
         except (ValueError, KeyError) as err:
             raise EncodingError(f'cannot encode array with fields {points.dtype.names}: {err}') from err
@@ -75,7 +92,7 @@ def _encode(points: np.ndarray, dtype: np.dtype, frame_id: str, stamp, serialize
     return array_to_pointcloud2(points.reshape(-1), frame_id=frame_id, stamp=stamp)
 
 
-def _decode(msg: PointCloud2, dtype: np.dtype, what: str) -> np.ndarray:
+def _decode(msg: PointCloud2, dtype: np.dtype[np.void], what: str) -> RecordArray:
     try:
         cloud = pointcloud2_to_array(msg, native=True).reshape(-1)
     except PointCloudError as err:
@@ -84,58 +101,58 @@ def _decode(msg: PointCloud2, dtype: np.dtype, what: str) -> np.ndarray:
         return cloud
     names = set(cloud.dtype.names or ())
     out = np.empty(cloud.shape, dtype=dtype)
-    for name in dtype.names:
+    for name in _names(dtype):
         if name not in names:
             raise EncodingError(f'{what}: field {name!r} is missing (fields: {sorted(names)})')
-        have = cloud.dtype.fields[name][0]
-        want = dtype.fields[name][0]
+        have = _field_type(cloud.dtype, name)
+        want = _field_type(dtype, name)
         if have.kind != want.kind or have.itemsize != want.itemsize:
             raise EncodingError(f'{what}: field {name!r} is {have}, expected {want}')
         out[name] = cloud[name]
     return out
 
 
-def encode_detections(detections: np.ndarray, frame_id: str = 'base_link', stamp=None,
+def encode_detections(detections: npt.ArrayLike, frame_id: str = 'base_link', stamp: TimeMsg | None = None,
                       serialized: bool = False) -> Encoded:
     """Detections (:data:`DETECTION_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
     return _encode(detections, DETECTION_DTYPE, frame_id, stamp, serialized)
 
 
-def decode_detections(msg: PointCloud2) -> np.ndarray:
+def decode_detections(msg: PointCloud2) -> RecordArray:
     """``PointCloud2`` -> detections (:data:`DETECTION_DTYPE`)."""
     return _decode(msg, DETECTION_DTYPE, 'detections')
 
 
-def encode_tracks(tracks: np.ndarray, frame_id: str = 'odom', stamp=None,
+def encode_tracks(tracks: npt.ArrayLike, frame_id: str = 'odom', stamp: TimeMsg | None = None,
                   serialized: bool = False) -> Encoded:
     """Tracked pedestrians (:data:`TRACK_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
     return _encode(tracks, TRACK_DTYPE, frame_id, stamp, serialized)
 
 
-def decode_tracks(msg: PointCloud2) -> np.ndarray:
+def decode_tracks(msg: PointCloud2) -> RecordArray:
     """``PointCloud2`` -> tracked pedestrians (:data:`TRACK_DTYPE`)."""
     return _decode(msg, TRACK_DTYPE, 'tracked pedestrians')
 
 
-def encode_completed_tracks(points: np.ndarray, frame_id: str = 'map', stamp=None,
+def encode_completed_tracks(points: npt.ArrayLike, frame_id: str = 'map', stamp: TimeMsg | None = None,
                             serialized: bool = False) -> Encoded:
     """Completed-track rows (:data:`COMPLETED_TRACK_DTYPE`, grouped by track) -> ``PointCloud2``
     (CDR bytes with ``serialized``)."""
     return _encode(points, COMPLETED_TRACK_DTYPE, frame_id, stamp, serialized)
 
 
-def decode_completed_tracks(msg: PointCloud2) -> np.ndarray:
+def decode_completed_tracks(msg: PointCloud2) -> RecordArray:
     """``PointCloud2`` -> completed-track rows (:data:`COMPLETED_TRACK_DTYPE`)."""
     return _decode(msg, COMPLETED_TRACK_DTYPE, 'completed tracks')
 
 
-def encode_ground_truth(people: np.ndarray, frame_id: str = 'map', stamp=None,
+def encode_ground_truth(people: npt.ArrayLike, frame_id: str = 'map', stamp: TimeMsg | None = None,
                         serialized: bool = False) -> Encoded:
     """Ground-truth people (:data:`GROUND_TRUTH_DTYPE`) -> ``PointCloud2`` (CDR bytes with ``serialized``)."""
     return _encode(people, GROUND_TRUTH_DTYPE, frame_id, stamp, serialized)
 
 
-def decode_ground_truth(msg: PointCloud2) -> np.ndarray:
+def decode_ground_truth(msg: PointCloud2) -> RecordArray:
     """``PointCloud2`` -> ground-truth people (:data:`GROUND_TRUTH_DTYPE`)."""
     return _decode(msg, GROUND_TRUTH_DTYPE, 'ground truth')
 
@@ -143,7 +160,7 @@ def decode_ground_truth(msg: PointCloud2) -> np.ndarray:
 _RESERVED = ('x', 'y', 'z')
 
 
-def encode_grid_layers(grid: GridMap, layer_names: list[str] | None = None, stamp=None) -> PointCloud2:
+def encode_grid_layers(grid: GridMap, layer_names: list[str] | None = None, stamp: TimeMsg | None = None) -> PointCloud2:
     """A :class:`GridMap` -> organised ``PointCloud2`` (float64 cell centres, float32 layers)."""
     g = grid.geometry
     if g.width < 2 or g.height < 2:
@@ -176,7 +193,7 @@ def decode_grid_layers(msg: PointCloud2, required: list[str] | tuple[str, ...] =
     for name, kind in (('x', 'f8'), ('y', 'f8')):
         if name not in (cloud.dtype.names or ()):
             raise EncodingError(f'grid layers: field {name!r} is missing')
-        if cloud.dtype.fields[name][0] != np.dtype(kind):
+        if _field_type(cloud.dtype, name) != np.dtype(kind):
             raise EncodingError(f'grid layers: field {name!r} must be float64')
     x0, y0 = float(cloud['x'][0, 0]), float(cloud['y'][0, 0])
     resolution = round(float(cloud['x'][0, 1]) - x0, 9)
@@ -186,14 +203,15 @@ def decode_grid_layers(msg: PointCloud2, required: list[str] | tuple[str, ...] =
     geometry = GridGeometry(resolution, cloud.shape[1], cloud.shape[0], x0 - 0.5 * resolution,
                             y0 - 0.5 * resolution, msg.header.frame_id or 'map')
     expected_x, expected_y = geometry.cell_centres()
-    if (np.max(np.abs(expected_x - cloud['x'])) > 1e-6 * max(1.0, resolution)
-            or np.max(np.abs(expected_y - cloud['y'])) > 1e-6 * max(1.0, resolution)):
+    x_error: FloatArray = np.abs(expected_x - cloud['x'])
+    y_error: FloatArray = np.abs(expected_y - cloud['y'])
+    if np.max(x_error) > 1e-6 * max(1.0, resolution) or np.max(y_error) > 1e-6 * max(1.0, resolution):
         raise EncodingError('grid layers: cell centres do not form a regular grid')
     grid = GridMap(geometry)
-    for name in cloud.dtype.names:
+    for name in _names(cloud.dtype):
         if name in _RESERVED:
             continue
-        if cloud.dtype.fields[name][0] != np.dtype('f4'):
+        if _field_type(cloud.dtype, name) != np.dtype('f4'):
             raise EncodingError(f'grid layers: layer {name!r} must be float32')
         grid[name] = cloud[name]
     for name in required:

@@ -8,8 +8,12 @@ decoded with OpenCV.
 """
 from __future__ import annotations
 
+import array
+from typing import TypeAlias
+
 import cv2
 import numpy as np
+from builtin_interfaces.msg import Time
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import Header
 
@@ -52,7 +56,7 @@ def image_to_array(msg: Image) -> np.ndarray:
     return pixels.reshape(height, width) if channels == 1 else pixels.reshape(height, width, channels)
 
 
-def array_to_image(pixels: np.ndarray, encoding: str, frame_id: str = '', stamp=None) -> Image:
+def array_to_image(pixels: np.ndarray, encoding: str, frame_id: str = '', stamp: Time | None = None) -> Image:
     """Encode ``(h, w)`` / ``(h, w, c)`` pixels as a raw image (little-endian, unpadded rows)."""
     if encoding not in ENCODINGS:
         raise ImageError(f'unsupported image encoding {encoding!r}; supported: {sorted(ENCODINGS)}')
@@ -99,7 +103,11 @@ def compressed_to_array(msg: CompressedImage) -> tuple[np.ndarray, str]:
     return decode_compressed(msg.format, msg.data)
 
 
-def decode_compressed(image_format: str, data) -> tuple[np.ndarray, str]:
+#: What a compressed image's ``data`` may be: the message's bytes, a CDR view's memoryview, an array.
+BytesLike: TypeAlias = 'bytes | bytearray | memoryview | array.array[int]'
+
+
+def decode_compressed(image_format: str, data: BytesLike) -> tuple[np.ndarray, str]:
     """Decode the ``format`` and ``data`` (any bytes-like) of a compressed image -> ``(pixels, encoding)``."""
     fmt = (image_format or '').lower()
     if fmt and not any(k in fmt for k in ('jpeg', 'jpg', 'png')):
@@ -118,7 +126,7 @@ def decode_compressed(image_format: str, data) -> tuple[np.ndarray, str]:
 
 
 def array_to_compressed(pixels: np.ndarray, encoding: str = 'bgr8', image_format: str = 'jpeg',
-                        quality: int = 85, frame_id: str = '', stamp=None) -> CompressedImage:
+                        quality: int = 85, frame_id: str = '', stamp: Time | None = None) -> CompressedImage:
     """Compress 8-bit pixels as jpeg or png in the image_transport ``format`` convention."""
     if image_format not in ('jpeg', 'png'):
         raise ImageError(f"image_format must be 'jpeg' or 'png', got {image_format!r}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -17,20 +18,20 @@ def color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
     return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
 
 
-def _header(frame_id: str, stamp) -> Header:
+def _header(frame_id: str, stamp: Time | None) -> Header:
     header = Header(frame_id=frame_id)
     if stamp is not None:
         header.stamp = stamp
     return header
 
 
-def delete_all(frame_id: str, stamp=None, ns: str = '') -> Marker:
+def delete_all(frame_id: str, stamp: Time | None = None, ns: str = '') -> Marker:
     """A DELETEALL marker: put it first in an array to replace the previous display."""
     marker = Marker(header=_header(frame_id, stamp), ns=ns, action=Marker.DELETEALL)
     return marker
 
 
-def sphere_list(points: np.ndarray, frame_id: str, stamp=None, ns: str = 'points', marker_id: int = 0,
+def sphere_list(points: np.ndarray, frame_id: str, stamp: Time | None = None, ns: str = 'points', marker_id: int = 0,
                 scale: float = 0.3, rgba: Sequence[float] = (1.0, 0.3, 0.0, 0.9)) -> Marker:
     """One SPHERE_LIST marker for ``(n, 2|3)`` points (m)."""
     marker = Marker(header=_header(frame_id, stamp), ns=ns, id=marker_id, type=Marker.SPHERE_LIST,
@@ -43,7 +44,7 @@ def sphere_list(points: np.ndarray, frame_id: str, stamp=None, ns: str = 'points
     return marker
 
 
-def arrows(positions: np.ndarray, angles: np.ndarray, lengths: np.ndarray | float, frame_id: str, stamp=None,
+def arrows(positions: np.ndarray, angles: np.ndarray, lengths: np.ndarray | float, frame_id: str, stamp: Time | None = None,
            ns: str = 'arrows', rgba: Sequence[float] = (1.0, 0.0, 0.0, 0.9), width: float = 0.1,
            first_id: int = 0) -> list[Marker]:
     """ARROW markers at ``(n, 2)`` positions pointing along ``angles`` (rad), ``lengths`` in m."""
@@ -62,7 +63,7 @@ def arrows(positions: np.ndarray, angles: np.ndarray, lengths: np.ndarray | floa
     return out
 
 
-def cylinders(positions: np.ndarray, diameters: np.ndarray | float, frame_id: str, stamp=None, ns: str = 'objects',
+def cylinders(positions: np.ndarray, diameters: np.ndarray | float, frame_id: str, stamp: Time | None = None, ns: str = 'objects',
               height: float = 1.0, rgba: Sequence[float] = (0.0, 0.6, 1.0, 0.6), first_id: int = 0) -> list[Marker]:
     """CYLINDER markers (e.g. entrance/exit objects), diameters in m."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
@@ -79,7 +80,7 @@ def cylinders(positions: np.ndarray, diameters: np.ndarray | float, frame_id: st
     return out
 
 
-def texts(positions: np.ndarray, labels: Sequence[str], frame_id: str, stamp=None, ns: str = 'labels',
+def texts(positions: np.ndarray, labels: Sequence[str], frame_id: str, stamp: Time | None = None, ns: str = 'labels',
           size: float = 0.5, z: float = 1.5, first_id: int = 0) -> list[Marker]:
     """TEXT_VIEW_FACING markers."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
@@ -95,7 +96,7 @@ def texts(positions: np.ndarray, labels: Sequence[str], frame_id: str, stamp=Non
     return out
 
 
-def marker_array(markers: Sequence[Marker], frame_id: str, stamp=None, replace: bool = True) -> MarkerArray:
+def marker_array(markers: Sequence[Marker], frame_id: str, stamp: Time | None = None, replace: bool = True) -> MarkerArray:
     """Wrap markers in an array, led by a DELETEALL when ``replace`` is set."""
     array = MarkerArray()
     array.markers = ([delete_all(frame_id, stamp)] if replace else []) + list(markers)

@@ -5,6 +5,7 @@ import array
 import math
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from std_msgs.msg import Header
 
@@ -19,7 +20,7 @@ class OccupancyError(ValueError):
     """An OccupancyGrid is inconsistent or cannot be represented."""
 
 
-def geometry_to_metadata(geometry: GridGeometry, stamp=None) -> MapMetaData:
+def geometry_to_metadata(geometry: GridGeometry, stamp: Time | None = None) -> MapMetaData:
     info = MapMetaData()
     if stamp is not None:
         info.map_load_time = stamp
@@ -43,7 +44,7 @@ def metadata_to_geometry(info: MapMetaData, frame_id: str) -> GridGeometry:
         raise OccupancyError(f'invalid grid metadata: {err}') from err
 
 
-def grid_to_occupancy_msg(values: np.ndarray, geometry: GridGeometry, stamp=None) -> OccupancyGrid:
+def grid_to_occupancy_msg(values: np.ndarray, geometry: GridGeometry, stamp: Time | None = None) -> OccupancyGrid:
     """int8 values ``(height, width)`` (0..100, -1 unknown) -> ``OccupancyGrid`` in ``geometry.frame_id``."""
     values = np.asarray(values)
     if values.shape != geometry.shape:
@@ -62,7 +63,7 @@ def grid_to_occupancy_msg(values: np.ndarray, geometry: GridGeometry, stamp=None
     return msg
 
 
-def probability_to_occupancy_msg(probability: np.ndarray, geometry: GridGeometry, stamp=None) -> OccupancyGrid:
+def probability_to_occupancy_msg(probability: np.ndarray, geometry: GridGeometry, stamp: Time | None = None) -> OccupancyGrid:
     """Probabilities in [0, 1] (NaN unknown) -> ``OccupancyGrid`` of ``round(100 p)``."""
     return grid_to_occupancy_msg(probability_to_occupancy(probability), geometry, stamp)
 

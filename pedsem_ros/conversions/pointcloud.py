@@ -13,8 +13,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from builtin_interfaces.msg import Time
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
+
+from ..core.arrays import FloatArray, RecordArray
 
 __all__ = ['PointCloudError', 'field_tuples', 'fields_to_dtype', 'dtype_to_fields',
            'pointcloud2_to_array', 'array_to_pointcloud2', 'points_xyz']
@@ -40,19 +44,23 @@ def field_tuples(fields: Sequence[Any]) -> tuple[tuple[str, int, int, int], ...]
     return tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in fields)
 
 
-def fields_to_dtype(fields: Sequence[Any], point_step: int, is_bigendian: bool) -> np.dtype:
+def fields_to_dtype(fields: Sequence[Any], point_step: int, is_bigendian: bool) -> np.dtype[np.void]:
     """Build the structured dtype (with offsets and itemsize ``point_step``) of a cloud's fields."""
     return _fields_to_dtype(field_tuples(fields), int(point_step), bool(is_bigendian))
 
 
 @functools.lru_cache(maxsize=256)
-def _fields_to_dtype(fields: tuple[tuple[str, int, int, int], ...], point_step: int, is_bigendian: bool) -> np.dtype:
+def _fields_to_dtype(fields: tuple[tuple[str, int, int, int], ...], point_step: int,
+                     is_bigendian: bool) -> np.dtype[np.void]:
     """Cached body of :func:`fields_to_dtype` (a stream's clouds all share one layout)."""
-    fields = [PointField(name=n, offset=o, datatype=d, count=c) for n, o, d, c in fields]
+    # As messages: building them checks each value's type and range.
+    messages = [PointField(name=n, offset=o, datatype=d, count=c) for n, o, d, c in fields]
     order = '>' if is_bigendian else '<'
-    names, formats, offsets = [], [], []
-    spans = []
-    for field in fields:
+    names: list[str] = []
+    formats: list[np.dtype[Any]] = []
+    offsets: list[int] = []
+    spans: list[tuple[int, int, str]] = []
+    for field in messages:
         code = _DATATYPE_TO_CODE.get(field.datatype)
         if code is None:
             raise PointCloudError(f'field {field.name!r} has unknown datatype {field.datatype}')
@@ -76,7 +84,7 @@ def _fields_to_dtype(fields: tuple[tuple[str, int, int, int], ...], point_step: 
     return np.dtype({'names': names, 'formats': formats, 'offsets': offsets, 'itemsize': point_step})
 
 
-def dtype_to_fields(dtype: np.dtype) -> tuple[list, int, bool]:
+def dtype_to_fields(dtype: npt.DTypeLike) -> tuple[list[Any], int, bool]:
     """Structured dtype -> (``PointField`` list, point_step, is_bigendian).
 
     The ``PointField`` objects are cached per dtype and shared between calls: treat them as
@@ -87,13 +95,15 @@ def dtype_to_fields(dtype: np.dtype) -> tuple[list, int, bool]:
 
 
 @functools.lru_cache(maxsize=256)
-def _dtype_to_fields(dtype: np.dtype) -> tuple[tuple, int, bool]:
-    if dtype.names is None:
+def _dtype_to_fields(dtype: np.dtype[Any]) -> tuple[tuple[Any, ...], int, bool]:
+    """Cached body of :func:`dtype_to_fields` (``PointField`` messages, point_step, is_bigendian)."""
+    names, layout = dtype.names, dtype.fields
+    if names is None or layout is None:
         raise PointCloudError('a structured dtype is required')
     fields = []
     orders = set()
-    for name in dtype.names:
-        sub, offset = dtype.fields[name][:2]
+    for name in names:
+        sub, offset = layout[name][:2]
         base, shape = (sub.subdtype if sub.subdtype else (sub, ()))
         code = base.kind + str(base.itemsize)
         if code not in _CODE_TO_DATATYPE:
@@ -107,7 +117,7 @@ def _dtype_to_fields(dtype: np.dtype) -> tuple[tuple, int, bool]:
     return tuple(fields), int(dtype.itemsize), orders == {'>'}
 
 
-def pointcloud2_to_array(msg: PointCloud2, native: bool = False) -> np.ndarray:
+def pointcloud2_to_array(msg: PointCloud2, native: bool = False) -> RecordArray:
     """Decode a cloud into a structured array (see the module docstring for shapes)."""
     dtype = fields_to_dtype(msg.fields, int(msg.point_step), bool(msg.is_bigendian))
     width, height = int(msg.width), int(msg.height)
@@ -132,7 +142,7 @@ def pointcloud2_to_array(msg: PointCloud2, native: bool = False) -> np.ndarray:
     return points.reshape(height, width) if height > 1 else points.reshape(width)
 
 
-def array_to_pointcloud2(points: np.ndarray, frame_id: str = '', stamp=None,
+def array_to_pointcloud2(points: npt.ArrayLike, frame_id: str = '', stamp: Time | None = None,
                          organised_shape: tuple[int, int] | None = None, is_dense: bool = True) -> PointCloud2:
     """Encode a structured array as a cloud; 2-D arrays (or ``organised_shape``) give organised clouds."""
     points = np.asarray(points)
@@ -161,7 +171,7 @@ def array_to_pointcloud2(points: np.ndarray, frame_id: str = '', stamp=None,
     return msg
 
 
-def points_xyz(points: np.ndarray, drop_nonfinite: bool = True) -> np.ndarray:
+def points_xyz(points: RecordArray, drop_nonfinite: bool = True) -> FloatArray:
     """``(n, 3)`` float64 array of the ``x, y, z`` fields (rows with NaN/inf dropped by default)."""
     try:
         xyz = np.column_stack([points['x'].ravel(), points['y'].ravel(), points['z'].ravel()]).astype(np.float64)

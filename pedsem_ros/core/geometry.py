@@ -81,12 +81,12 @@ def rpy_to_quaternion(roll: npt.ArrayLike, pitch: npt.ArrayLike, yaw: npt.ArrayL
     cr, sr = np.cos(0.5 * np.asarray(roll)), np.sin(0.5 * np.asarray(roll))
     cp, sp = np.cos(0.5 * np.asarray(pitch)), np.sin(0.5 * np.asarray(pitch))
     cy, sy = np.cos(0.5 * np.asarray(yaw)), np.sin(0.5 * np.asarray(yaw))
-    return np.stack([
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    ], axis=-1)
+    # One component per statement: nested numpy expressions in one call are slow to type-check.
+    qx = sr * cp * cy - cr * sp * sy
+    qy = cr * sp * cy + sr * cp * sy
+    qz = cr * cp * sy - sr * sp * cy
+    qw = cr * cp * cy + sr * sp * sy
+    return np.stack([qx, qy, qz, qw], axis=-1)
 
 
 def quaternion_to_rpy(q: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -144,12 +144,11 @@ def quaternion_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     qb = np.asarray(b, dtype=np.float64)
     ax, ay, az, aw = qa[..., 0], qa[..., 1], qa[..., 2], qa[..., 3]
     bx, by, bz, bw = qb[..., 0], qb[..., 1], qb[..., 2], qb[..., 3]
-    return np.stack([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ], axis=-1)
+    qx = aw * bx + ax * bw + ay * bz - az * by
+    qy = aw * by - ax * bz + ay * bw + az * bx
+    qz = aw * bz + ax * by - ay * bx + az * bw
+    qw = aw * bw - ax * bx - ay * by - az * bz
+    return np.stack([qx, qy, qz, qw], axis=-1)
 
 
 def quaternion_conjugate(q: npt.ArrayLike) -> FloatArray:
