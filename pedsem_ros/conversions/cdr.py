@@ -28,6 +28,9 @@ from collections.abc import Callable
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
+
+from ..core.arrays import Float32Array, FloatArray, RecordArray
 
 __all__ = ['CdrError', 'CdrUnsupported', 'Time', 'Header', 'PointField', 'PointCloud2', 'Point', 'Quaternion',
            'Pose', 'PoseWithCovariance', 'Vector3', 'Twist', 'TwistWithCovariance', 'Odometry',
@@ -94,7 +97,7 @@ class Pose(NamedTuple):
 
 class PoseWithCovariance(NamedTuple):
     pose: Pose
-    covariance: np.ndarray
+    covariance: FloatArray   # (36,), row-major 6x6, read-only, shares the bytes
 
 
 class Vector3(NamedTuple):
@@ -110,7 +113,7 @@ class Twist(NamedTuple):
 
 class TwistWithCovariance(NamedTuple):
     twist: Twist
-    covariance: np.ndarray
+    covariance: FloatArray   # (36,), row-major 6x6, read-only, shares the bytes
 
 
 class Odometry(NamedTuple):
@@ -134,8 +137,8 @@ class LaserScan(NamedTuple):
     scan_time: float
     range_min: float
     range_max: float
-    ranges: np.ndarray       # float32, read-only, shares the bytes
-    intensities: np.ndarray
+    ranges: Float32Array       # read-only, shares the bytes
+    intensities: Float32Array
 
 
 class CompressedImage(NamedTuple):
@@ -157,10 +160,10 @@ class CameraInfo(NamedTuple):
     height: int
     width: int
     distortion_model: str
-    d: np.ndarray
-    k: np.ndarray
-    r: np.ndarray
-    p: np.ndarray
+    d: FloatArray
+    k: FloatArray
+    r: FloatArray
+    p: FloatArray
     binning_x: int
     binning_y: int
     roi: RegionOfInterest
@@ -232,12 +235,12 @@ class _Reader:
         self.pos = end
         return view
 
-    def array(self, kind: str, size: int) -> np.ndarray:
+    def array(self, kind: str, size: int) -> npt.NDArray[Any]:
         """A ``sequence<kind>`` (``'f'`` float32, ``'d'`` float64) at the cursor, as a read-only array."""
         (n,) = self.unpack(_U32, 4)
         return self.fixed(kind, size, n)
 
-    def fixed(self, kind: str, size: int, n: int) -> np.ndarray:
+    def fixed(self, kind: str, size: int, n: int) -> npt.NDArray[Any]:
         """``n`` elements of ``kind`` (``size`` bytes each) at the cursor, as a read-only view of the bytes."""
         if n:  # the elements are aligned to their size (no elements, no padding)
             self.pos += -(self.pos - 4) % size
@@ -413,7 +416,7 @@ def _fields_blob(fields: tuple[tuple[str, int, int, int], ...]) -> bytes:
     return bytes(out)
 
 
-def encode_pointcloud2(fields: tuple[tuple[str, int, int, int], ...], point_step: int, points: np.ndarray,
+def encode_pointcloud2(fields: tuple[tuple[str, int, int, int], ...], point_step: int, points: RecordArray,
                        frame_id: str, stamp: Any, is_dense: bool = True) -> bytes:
     """Little-endian CDR bytes of an unorganised ``PointCloud2`` holding ``points``.
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA, Header
@@ -31,21 +32,22 @@ def delete_all(frame_id: str, stamp: Time | None = None, ns: str = '') -> Marker
     return marker
 
 
-def sphere_list(points: np.ndarray, frame_id: str, stamp: Time | None = None, ns: str = 'points', marker_id: int = 0,
-                scale: float = 0.3, rgba: Sequence[float] = (1.0, 0.3, 0.0, 0.9)) -> Marker:
+def sphere_list(points: npt.ArrayLike, frame_id: str, stamp: Time | None = None, ns: str = 'points',
+                marker_id: int = 0, scale: float = 0.3, rgba: Sequence[float] = (1.0, 0.3, 0.0, 0.9)) -> Marker:
     """One SPHERE_LIST marker for ``(n, 2|3)`` points (m)."""
     marker = Marker(header=_header(frame_id, stamp), ns=ns, id=marker_id, type=Marker.SPHERE_LIST,
                     action=Marker.ADD)
     marker.pose.orientation.w = 1.0
     marker.scale.x = marker.scale.y = marker.scale.z = float(scale)
     marker.color = color(*rgba)
-    pts = np.asarray(points, dtype=np.float64).reshape(len(points), -1)
+    pts = np.asarray(points, dtype=np.float64)
+    pts = pts.reshape(pts.shape[0], -1) if pts.size else np.zeros((0, 2))   # no points: an empty marker
     marker.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]) if pts.shape[1] > 2 else 0.0) for p in pts]
     return marker
 
 
-def arrows(positions: np.ndarray, angles: np.ndarray, lengths: np.ndarray | float, frame_id: str, stamp: Time | None = None,
-           ns: str = 'arrows', rgba: Sequence[float] = (1.0, 0.0, 0.0, 0.9), width: float = 0.1,
+def arrows(positions: npt.ArrayLike, angles: npt.ArrayLike, lengths: npt.ArrayLike, frame_id: str,
+           stamp: Time | None = None, ns: str = 'arrows', rgba: Sequence[float] = (1.0, 0.0, 0.0, 0.9), width: float = 0.1,
            first_id: int = 0) -> list[Marker]:
     """ARROW markers at ``(n, 2)`` positions pointing along ``angles`` (rad), ``lengths`` in m."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
@@ -63,8 +65,8 @@ def arrows(positions: np.ndarray, angles: np.ndarray, lengths: np.ndarray | floa
     return out
 
 
-def cylinders(positions: np.ndarray, diameters: np.ndarray | float, frame_id: str, stamp: Time | None = None, ns: str = 'objects',
-              height: float = 1.0, rgba: Sequence[float] = (0.0, 0.6, 1.0, 0.6), first_id: int = 0) -> list[Marker]:
+def cylinders(positions: npt.ArrayLike, diameters: npt.ArrayLike, frame_id: str, stamp: Time | None = None,
+              ns: str = 'objects', height: float = 1.0, rgba: Sequence[float] = (0.0, 0.6, 1.0, 0.6), first_id: int = 0) -> list[Marker]:
     """CYLINDER markers (e.g. entrance/exit objects), diameters in m."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     diameters = np.broadcast_to(np.asarray(diameters, dtype=np.float64), (len(positions),))
@@ -80,8 +82,8 @@ def cylinders(positions: np.ndarray, diameters: np.ndarray | float, frame_id: st
     return out
 
 
-def texts(positions: np.ndarray, labels: Sequence[str], frame_id: str, stamp: Time | None = None, ns: str = 'labels',
-          size: float = 0.5, z: float = 1.5, first_id: int = 0) -> list[Marker]:
+def texts(positions: npt.ArrayLike, labels: Sequence[str], frame_id: str, stamp: Time | None = None,
+          ns: str = 'labels', size: float = 0.5, z: float = 1.5, first_id: int = 0) -> list[Marker]:
     """TEXT_VIEW_FACING markers."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     out = []

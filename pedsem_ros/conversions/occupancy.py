@@ -5,10 +5,12 @@ import array
 import math
 
 import numpy as np
+import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from std_msgs.msg import Header
 
+from ..core.arrays import Int8Array
 from ..core.geometry import quaternion_to_yaw
 from ..core.grid import GridGeometry, probability_to_occupancy
 
@@ -44,7 +46,7 @@ def metadata_to_geometry(info: MapMetaData, frame_id: str) -> GridGeometry:
         raise OccupancyError(f'invalid grid metadata: {err}') from err
 
 
-def grid_to_occupancy_msg(values: np.ndarray, geometry: GridGeometry, stamp: Time | None = None) -> OccupancyGrid:
+def grid_to_occupancy_msg(values: npt.ArrayLike, geometry: GridGeometry, stamp: Time | None = None) -> OccupancyGrid:
     """int8 values ``(height, width)`` (0..100, -1 unknown) -> ``OccupancyGrid`` in ``geometry.frame_id``."""
     values = np.asarray(values)
     if values.shape != geometry.shape:
@@ -63,12 +65,12 @@ def grid_to_occupancy_msg(values: np.ndarray, geometry: GridGeometry, stamp: Tim
     return msg
 
 
-def probability_to_occupancy_msg(probability: np.ndarray, geometry: GridGeometry, stamp: Time | None = None) -> OccupancyGrid:
+def probability_to_occupancy_msg(probability: npt.ArrayLike, geometry: GridGeometry, stamp: Time | None = None) -> OccupancyGrid:
     """Probabilities in [0, 1] (NaN unknown) -> ``OccupancyGrid`` of ``round(100 p)``."""
     return grid_to_occupancy_msg(probability_to_occupancy(probability), geometry, stamp)
 
 
-def occupancy_msg_to_grid(msg: OccupancyGrid) -> tuple[np.ndarray, GridGeometry]:
+def occupancy_msg_to_grid(msg: OccupancyGrid) -> tuple[Int8Array, GridGeometry]:
     """``OccupancyGrid`` -> (int8 values ``(height, width)``, geometry)."""
     geometry = metadata_to_geometry(msg.info, msg.header.frame_id)
     data = np.frombuffer(memoryview(msg.data).cast('b'), dtype=np.int8) if len(msg.data) else np.empty(0, np.int8)
