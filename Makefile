@@ -29,14 +29,18 @@ $(VENV)/.deps-installed: requirements.txt | $(PY)
 
 # The code is installed editable (source edits need no reinstall); the share directory and the
 # ament index marker, which `pip install -e` does not install, are linked into the venv prefix.
+# pip's editable install writes the console scripts to bin/ (setup.cfg's lib/pedsem_ros is colcon's):
+# bin/pedsem is linked to lib/ only where the script is there; a dangling link left by an older
+# recipe is removed first, or the reinstall fails on it.
 $(VENV)/.pkg-installed: setup.py setup.cfg package.xml $(VENV)/.deps-installed
+	[ -e $(VENV)/bin/pedsem ] || rm -f $(VENV)/bin/pedsem
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation -e .
 	mkdir -p $(SHARE) $(PREFIX)/share/ament_index/resource_index/packages
 	ln -sfn $(CURDIR)/package.xml $(SHARE)/package.xml
 	ln -sfn $(CURDIR)/config $(SHARE)/config
 	ln -sfn $(CURDIR)/models $(SHARE)/models
 	cp resource/pedsem_ros $(PREFIX)/share/ament_index/resource_index/packages/pedsem_ros
-	ln -sfn ../lib/pedsem_ros/pedsem $(VENV)/bin/pedsem
+	[ ! -e $(PREFIX)/lib/pedsem_ros/pedsem ] || ln -sfn ../lib/pedsem_ros/pedsem $(VENV)/bin/pedsem
 	touch $@
 
 setup: $(VENV)/.pkg-installed
