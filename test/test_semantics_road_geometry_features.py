@@ -120,3 +120,38 @@ def test_measured_walking_band_is_the_quantile_of_along_road_path_cells():
     np.testing.assert_allclose(SidewalkClassifier().position_radius(few), 3.5)
     # A positive radius is used as given.
     assert SidewalkClassifier(radius=4.0).position_radius(features) == 4.0
+
+
+def test_pairs_across_the_road_and_not_along_it():
+    """Objects facing each other across a 7 m road pair up; two on the same kerb 30 m apart, or
+    across but 30 m apart along the road (longer than twice the width), do not."""
+    from pedsem_ros.semantics.crossing import crossing_pairs
+    geometry = GridGeometry.from_bounds(-40.0, -10.0, 40.0, 10.0, 0.5)
+    features, road, _, objects = _crossing_features(geometry, 7.0, 1.0)
+    pairs = crossing_pairs(objects, geometry, road, features.road_width, features.boundary_distance)
+    assert sorted(map(tuple, pairs.tolist())) == [(0, 1)]
+
+
+def test_the_pair_across_the_road_explains_a_crossing_cell_beside_a_footpath_entrance():
+    """A crossing at x = 0 and a footpath entrance 3 m east of its southern end. At the crossing
+    cell next to that end the two nearest objects are the end and the footpath (a distance sum
+    of about 4 m against an expected 5 m, and a spread of 0.2 m), so the paper's rule rules the cell
+    out; the pair across the road (sum = the 5 m between the ends) keeps it."""
+    from pedsem_ros.semantics.crossing import best_crossing_pair, crossing_pairs
+    geometry = GridGeometry.from_bounds(-40.0, -10.0, 40.0, 10.0, 0.5)
+    features, road, boundary, objects = _crossing_features(geometry, 7.0, 1.0)
+    objects = np.vstack([objects, [[3.0, -2.5]]])           # the footpath entrance, on the south kerb
+    offsets = object_road_offsets(objects, geometry, road, boundary)
+    spreads = np.full(objects.shape[0], 0.2)
+    cell = geometry.world_to_cell(np.array([0.25]), np.array([-1.75]))
+    x, y = geometry.cell_to_world(*cell)
+    point = np.column_stack([x, y])
+    pairs = crossing_pairs(objects, geometry, road, features.road_width, features.boundary_distance)
+    total, length, best = best_crossing_pair(point, objects, pairs)
+    assert float(total[0] - length[0]) < 0.1                # on the segment between the two ends
+    across = CrossingClassifier().posterior(features, geometry, objects, offsets, spreads, road=road)[cell][0]
+    nearest = CrossingClassifier(pairing='nearest').posterior(features, geometry, objects, offsets, spreads,
+                                                              road=road)[cell][0]
+    assert across > 0.5 > nearest
+    with pytest.raises(ValueError):
+        CrossingClassifier(pairing='closest')

@@ -23,6 +23,17 @@ objects, plus the quantisation of positions to cell centres:
 excess is flat over ``span``, by default (``span <= 0``) twice the local road width: a cell that
 is not on a crossing has an excess anywhere between about minus and plus a road width.
 
+**Which two objects.** The paper takes the two *nearest* objects of each cell. Where objects are
+few and large, or a crossing ends near a junction, the two nearest are often not the two ends of
+the crossing the cell lies on (on the real SDD scene they rarely are). By default
+(``pairing='across'``) the pair is chosen among the objects that face each other *across the
+road*: the straight segment between them runs mostly over road surface (at least half of it),
+passes the middle of the road (a chord along one kerb of a bend does not) and is at most twice
+the widest road it crosses long (a crossing at up to 60 degrees from the perpendicular). For each cell the pair with the smallest excess ``d1 + d2 - L`` (``L`` the
+objects' distance, the measured length of that crossing) is taken, and the expected sum is ``L``.
+A map with no such pair falls back to the two nearest objects.
+``pairing='nearest'`` is the paper's rule throughout.
+
 With fewer than two EE objects no cell can satisfy the position model, and the crossing
 probability is 0 on every valid cell.
 """
@@ -42,7 +53,8 @@ from pedsem_ros.semantics.feature_models import (
     uniform_direction_density,
 )
 
-__all__ = ['CrossingClassifier', 'two_nearest_distance_sum', 'two_nearest_objects', 'object_road_offsets']
+__all__ = ['CrossingClassifier', 'two_nearest_distance_sum', 'two_nearest_objects', 'object_road_offsets',
+           'crossing_pairs', 'best_crossing_pair']
 
 
 def two_nearest_distance_sum(points: np.ndarray, objects: np.ndarray) -> np.ndarray:
@@ -85,6 +97,58 @@ def object_road_offsets(positions: np.ndarray, geometry: GridGeometry, road: np.
     return offsets
 
 
+def crossing_pairs(objects: np.ndarray, geometry: GridGeometry, road: np.ndarray,
+                   road_width: np.ndarray, boundary_distance: np.ndarray) -> np.ndarray:
+    """Pairs ``(m, 2)`` of indices of ``(k, 2)`` objects (``map``, m) that face each other across
+    the road: the segment between them lies at least half on road cells, passes the middle of the
+    road (a cell at least 0.4 of the local width from the boundary: a chord along one kerb does
+    not) and is at most twice as long as the widest road width (m) on it (module docstring)."""
+    objects = np.asarray(objects, dtype=np.float64).reshape(-1, 2)
+    road = np.asarray(road, dtype=bool)
+    pairs = []
+    for i in range(objects.shape[0]):
+        for j in range(i + 1, objects.shape[0]):
+            length = float(np.hypot(*(objects[j] - objects[i])))
+            n = max(2, int(np.ceil(length / geometry.resolution)) + 1)
+            t = np.linspace(0.0, 1.0, n)[:, None]
+            samples = objects[i] + t * (objects[j] - objects[i])
+            rows, cols = geometry.world_to_cell(samples[:, 0], samples[:, 1])
+            inside = geometry.in_bounds(rows, cols)
+            on_road = np.zeros(n, dtype=bool)
+            on_road[inside] = road[rows[inside], cols[inside]]
+            if on_road.mean() < 0.5:
+                continue
+            r, c = rows[inside][on_road[inside]], cols[inside][on_road[inside]]
+            widths = np.asarray(road_width)[r, c]
+            middle = np.asarray(boundary_distance)[r, c] >= 0.4 * widths
+            finite = np.isfinite(widths)
+            if finite.any() and middle.any() and length <= 2.0 * float(widths[finite].max()):
+                pairs.append((i, j))
+    return np.array(pairs, dtype=np.intp).reshape(-1, 2)
+
+
+def best_crossing_pair(points: np.ndarray, objects: np.ndarray, pairs: np.ndarray,
+                       chunk: int = 20_000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For ``(n, 2)`` points, the pair of ``pairs`` with the smallest excess ``d1 + d2 - L``.
+
+    Returns ``(distance_sum, length, pair_index)`` per point (m, m, index into ``pairs``); needs
+    at least one pair.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    objects = np.asarray(objects, dtype=np.float64).reshape(-1, 2)
+    a, b = objects[pairs[:, 0]], objects[pairs[:, 1]]
+    lengths = np.hypot(*(b - a).T)
+    best = np.empty(points.shape[0], dtype=np.intp)
+    total = np.empty(points.shape[0])
+    for start in range(0, points.shape[0], chunk):
+        p = points[start:start + chunk, None, :]
+        sums = np.hypot(*(p - a[None]).transpose(2, 0, 1)) + np.hypot(*(p - b[None]).transpose(2, 0, 1))
+        k = np.argmin(sums - lengths[None, :], axis=1)
+        best[start:start + chunk] = k
+        total[start:start + chunk] = sums[np.arange(k.size), k]
+    return total, lengths[best], best
+
+
 class CrossingClassifier:
     """Naive Bayes ``p(CR | F_pp, F_d, F_dv, F_p)``; ``F_p`` = distance sum to the two nearest EE objects.
 
@@ -96,18 +160,24 @@ class CrossingClassifier:
             objects' measured spreads (module docstring).
         span: the non-class density of that excess is ``1 / span``, m; ``<= 0``: twice the local
             road width.
+        pairing: ``'across'`` (the objects facing each other across the road, module docstring)
+            or ``'nearest'`` (the paper's two nearest objects).
     """
 
     def __init__(self, prior: float = 0.1, epsilon: float = 0.01, k: float | None = None,
-                 sigma: float = 0.0, span: float = 0.0) -> None:
+                 sigma: float = 0.0, span: float = 0.0, pairing: str = 'across') -> None:
+        if pairing not in ('across', 'nearest'):
+            raise ValueError(f"pairing must be 'across' or 'nearest', got {pairing!r}")
         self.prior = prior
         self.epsilon = epsilon
         self.k = k
         self.sigma = sigma
         self.span = span
+        self.pairing = pairing
 
     def posterior(self, features: CellFeatures, geometry: GridGeometry, ee_positions: np.ndarray,
-                  ee_offsets: np.ndarray | None = None, ee_spreads: np.ndarray | None = None) -> np.ndarray:
+                  ee_offsets: np.ndarray | None = None, ee_spreads: np.ndarray | None = None,
+                  road: np.ndarray | None = None) -> np.ndarray:
         """``p(CR | F)`` per cell (NaN where the features are not valid).
 
         Args:
@@ -118,6 +188,8 @@ class CrossingClassifier:
                 (:func:`object_road_offsets`); ``None``: 0, the paper's plain road width.
             ee_spreads: ``(k,)`` each object's position standard deviation along its major
                 axis, m (used when ``sigma <= 0``); ``None``: 0, only the cell quantisation.
+            road: the road surface (bool grid), needed by ``pairing='across'``; ``None``: the
+                two nearest objects.
         """
         out = np.full(geometry.shape, np.nan)
         valid = features.valid
@@ -134,10 +206,18 @@ class CrossingClassifier:
             raise ValueError(f'ee_offsets and ee_spreads need one value per object ({n_objects})')
         rows, cols = np.nonzero(valid)
         x, y = geometry.cell_to_world(rows, cols)
-        distance_sum, first, second = two_nearest_objects(np.column_stack([x, y]), ee_positions)
+        points = np.column_stack([x, y])
+        distance_sum, first, second = two_nearest_objects(points, ee_positions)
         width = features.road_width[valid].astype(np.float64)
         res = geometry.resolution
         expected = np.maximum(width - offsets[first] - offsets[second], res)
+        pairs = (crossing_pairs(ee_positions, geometry, road, features.road_width, features.boundary_distance)
+                 if self.pairing == 'across' and road is not None else np.zeros((0, 2), dtype=np.intp))
+        self.pairs_ = pairs
+        if pairs.shape[0]:      # the pair across the road that best explains each cell
+            distance_sum, length, best = best_crossing_pair(points, ee_positions, pairs)
+            expected = np.maximum(length, res)
+            first, second = pairs[best, 0], pairs[best, 1]
         if self.sigma is not None and self.sigma > 0.0:
             sigma = np.float64(self.sigma)
         else:

@@ -266,7 +266,7 @@ class SemanticMapper:
         positions = np.array([o.position for o in objects]).reshape(-1, 2)
         offsets = object_road_offsets(positions, geometry, road.road, road.boundary_distance)
         spreads = np.array([0.5 * o.radius for o in objects])   # radius = 2 std along the major axis
-        p_cr = cr.posterior(features, geometry, positions, offsets, spreads)
+        p_cr = cr.posterior(features, geometry, positions, offsets, spreads, road=road.road)
         if positions.shape[0] < 2:
             notes.append(f'{positions.shape[0]} entrance/exit object(s): no crossing can be placed')
         crossing_raw = smooth_probability(p_cr, cfg.cr_beta, cfg.mrf_connectivity, valid, scale=cfg.mrf_scale).labels
