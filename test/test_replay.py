@@ -296,12 +296,6 @@ def test_corrupt_bag_is_a_clear_error(small_dataset, tmp_path, capsys):
     _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys, 'pedsem replay: error')
 
 
-def test_missing_road_prior_is_a_clear_error(small_dataset, tmp_path, capsys):
-    root = _copy_dataset(small_dataset, tmp_path / 'noprior', with_prior=False)
-    out = tmp_path / 'out'
-    _fails_cleanly(['replay', str(root / 'bag'), '--out', str(out), '--quiet'], out, capsys, 'no road prior')
-
-
 def _write_bag_with(path: Path, topic: str, msgtype: str, msgdef: str | None = None) -> None:
     """A one-message bag; ``msgdef`` registers a type nobody has installed."""
     from rosbags.rosbag2 import StoragePlugin, Writer

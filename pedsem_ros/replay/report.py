@@ -141,7 +141,8 @@ def build_report(session: Any, result: dict[str, Any], nodes: list, mode: str, f
         'pedsem_ros': __version__,
         'mode': mode,
         'bags': [str(p.path) for p in session.plans],
-        'road_map': str(files['road_map']), 'road_links': str(files['road_links']),
+        'road_map': str(files['road_map']) if files['road_map'] else None,
+        'road_links': str(files['road_links']) if files['road_links'] else None,
         'simulated_seconds': sim_seconds,
         'messages_replayed': sum(p.message_count for p in session.plans),
         'timings': dict(session.timings),
@@ -169,8 +170,10 @@ def _quality(session: Any, result: dict[str, Any], mode: str, files: dict[str, P
     from ..evaluation.semantic_metrics import evaluate_against_dataset
     mapper = result['mapper']
     dataset_root = Path(files['ground_truth']).parent
-    quality: dict[str, Any] = {
-        'semantic': evaluate_against_dataset(mapper.result, mapper.road, dataset_root, fragment_cells=FRAGMENT_CELLS)}
+    quality: dict[str, Any] = {}
+    if mapper is not None:   # None: no road prior, so no semantic layers to score
+        quality['semantic'] = evaluate_against_dataset(mapper.result, mapper.road, dataset_root,
+                                                       fragment_cells=FRAGMENT_CELLS)
     if mode == 'sensors':
         recorded = _recorded(work, {'/' + topics.DETECTIONS, '/' + topics.TRACKED_MAP, '/' + topics.COMPLETED_TRACKS})
         truth = session.read_ground_truth_frames()
@@ -223,8 +226,9 @@ def write_report(report: dict[str, Any], work: Path) -> None:
     quality = report.get('quality')
     if quality:
         lines += ['', '## Quality against the ground truth', '']
-        sem = quality['semantic']['unfiltered']['all']
-        lines += ['| layer | precision | recall | IoU |', '|---|---|---|---|']
+        sem = quality.get('semantic', {}).get('unfiltered', {}).get('all', {})
+        if sem:
+            lines += ['| layer | precision | recall | IoU |', '|---|---|---|---|']
         for name in ('path', 'entrance_exit', 'crossing', 'sidewalk'):
             if name in sem:
                 m = sem[name]
@@ -233,7 +237,7 @@ def write_report(report: dict[str, Any], work: Path) -> None:
         if ee:
             lines += ['', f"Entrance/exit objects within 3 m: {ee['matched']} of {ee['true']} true points found, "
                           f"{ee['predicted']} predicted, mean error {_fmt(ee['mean_error_m'], 2)} m."]
-        filtered = quality['semantic'].get('fragments_removed', {}).get('all', {})
+        filtered = quality.get('semantic', {}).get('fragments_removed', {}).get('all', {})
         if 'crossing' in filtered:
             lines.append(f"Crossing accuracy (share of labelled cells truly crossing): "
                          f"{_fmt(sem['crossing']['precision'])}, {_fmt(filtered['crossing']['precision'])} after "

@@ -59,6 +59,9 @@ REPLAY_DOMAINS = range(201, 233)
 #: The file that marks a directory as a pedsem replay output, which a later replay may replace.
 OUTPUT_MARKER = '.pedsem-output'
 MARKER_TEXT = 'written by pedsem replay: a later replay with the same --out may replace this directory\n'
+#: Said (final line, report) when there is no road prior: what was made, and how to get the rest.
+NO_PRIOR_WARNING = ('no road prior: tracks and activity layers only; the semantic layers need a prior '
+                    '(--road-map and --road-links, or later: pedsem map OUT --prior DIR --out MAP)')
 #: Bag messages published at most before the player waits for the graph to process them
 #: (:class:`~pedsem_ros.replay.engine.OrderedBatch`: each node still gets its inputs in bag
 #: order). One wait for several messages saves a call into the executor per message. Far below
@@ -166,29 +169,42 @@ class ReplaySession:
         self.warnings: list[str] = []   #: said in the final line and in report.json
         self.replayed_sim_s = 0.0  #: simulated seconds replayed so far (read by benchmarks' samplers)
         self.phase = 'setup'       #: 'setup', 'play', 'learn_and_map', 'done' (ditto)
+        self.has_prior = True      #: False: no road prior, so tracks and activity only (set by run())
 
     # ---- set-up -------------------------------------------------------------------------------
     def _resolve_files(self) -> dict[str, Path | None]:
+        """The road prior (both files, or neither: then :attr:`has_prior` is False) and the ground truth."""
         o = self.options
         found = find_dataset_files(self.plans[0].path)
+        given = {'road_map': o.road_map, 'road_links': o.road_links}
+        for key, flag in (('road_map', '--road-map'), ('road_links', '--road-links')):
+            if given[key] is not None and not Path(given[key]).is_file():
+                raise ReplayInputError(f'{flag} {given[key]}: no such file')
+        if (o.road_map is None) != (o.road_links is None):
+            missing = '--road-links' if o.road_links is None else '--road-map'
+            found_key = 'road_links' if o.road_links is None else 'road_map'
+            if found_key not in found:   # half a prior is a mistake, not a collection without one
+                raise ReplayInputError(f'a road prior needs both --road-map and --road-links; {missing} is missing')
         road_map = o.road_map or found.get('road_map')
         road_links = o.road_links or found.get('road_links')
-        if road_map is None or not Path(road_map).exists():
-            raise ReplayInputError('no road prior: give --road-map road_map.yaml (a map_server map whose free '
-                                   'cells are road surface), or put prior/road_map.yaml beside the bag')
-        if road_links is None or not Path(road_links).exists():
-            raise ReplayInputError('no road links: give --road-links road_links.yaml, or put '
-                                   'prior/road_links.yaml beside the bag')
+        if (road_map is None) != (road_links is None):
+            present, absent = ('road_map.yaml', 'road_links.yaml') if road_map else ('road_links.yaml', 'road_map.yaml')
+            raise ReplayInputError(f'the prior/ beside the bag has {present} but no {absent}: add it, or give '
+                                   '--road-map and --road-links')
+        self.has_prior = road_map is not None
+        if not self.has_prior:
+            self.warnings.append(NO_PRIOR_WARNING)
         ground_truth = o.ground_truth or found.get('ground_truth')
-        return {'road_map': Path(road_map), 'road_links': Path(road_links),
+        return {'road_map': Path(road_map) if road_map else None, 'road_links': Path(road_links) if road_links else None,
                 'ground_truth': Path(ground_truth) if ground_truth else None}
 
-    @staticmethod
-    def _roles(mode: str) -> list[str]:
-        """The nodes a mode runs, by role (the keys of :data:`pedsem_ros.live.NODES`), in pipeline order."""
+    def _roles(self, mode: str) -> list[str]:
+        """The nodes a mode runs, by role (the keys of :data:`pedsem_ros.live.NODES`), in pipeline
+        order; without a road prior the semantic mapper is not started."""
         from ..live import NODES
         roles = list(NODES)
-        return roles[-2:] if mode == 'tracks' else roles
+        roles = roles[-2:] if mode == 'tracks' else roles
+        return roles if self.has_prior else [role for role in roles if role != 'semantic_mapper']
 
     def _overrides(self, role: str, cls: type[PedsemNode], work: Path, files: dict[str, Path | None]) -> list[Parameter]:
         """Parameters replay sets, by role: sim time, the work directory's store, the road prior,
@@ -197,11 +213,14 @@ class ReplaySession:
             'aggregator': {'store_path': str(work / 'tracks.sqlite3'),
                            'republish_on_start': False,          # a fresh store: nothing to republish
                            'republish_on_new_subscriber': False},
-            'activity_learner': {'road_map_yaml': str(files['road_map']),
+            # Without a prior the learner's grid fits the tracks (its width/height 0, auto_margin).
+            'activity_learner': {'road_map_yaml': str(files['road_map'] or ''),
+                                 'store_path': '',               # the tracks of these bags only
                                  'relearn_period': 0.0,          # never on a timer ...
                                  'min_new_tracks': 10_000_000},  # ... nor on a count: once, at the end
             'semantic_mapper': {'road_map_yaml': str(files['road_map']),
-                                'road_links_yaml': str(files['road_links'])},
+                                'road_links_yaml': str(files['road_links']),
+                                'save_directory': ''},           # the session saves into --out
         }
         if role == 'global_frame' and self._odometry_as_map():
             per_role['global_frame'] = {'localisation_source': 'odometry'}
@@ -241,9 +260,9 @@ class ReplaySession:
                 'odometry does' + ('' if o.odometry_as_map else f' (the bags have no {topics.LOCALIZATION_POSE}; '
                                    'remap yours onto it, or pass --odometry-as-map to say so)'))
         if o.params_file is not None:
-            from ..live import node_class
+            from ..live import NODES, node_class
             try:
-                check_params_file(Path(o.params_file), [node_class(role) for role in self._roles('sensors')])
+                check_params_file(Path(o.params_file), [node_class(role) for role in NODES])
             except ParamFileError as err:
                 raise ReplayInputError(str(err)) from err
         files = self._resolve_files()
@@ -269,7 +288,9 @@ class ReplaySession:
         # (pedsem_ros.testing, 1..200) and above the usual vehicle domains: a replay next to a
         # live graph or a test run must not exchange messages with it.
         domain = o.domain_id if o.domain_id is not None else REPLAY_DOMAINS[os.getpid() % len(REPLAY_DOMAINS)]
-        rclpy.init(context=context, domain_id=domain)
+        # Only these arguments reach rcl, never the command line's: a bag remap such as
+        # ``a:=b`` on sys.argv would otherwise be taken as an rcl remap of the graph's own topics.
+        rclpy.init(args=['pedsem-replay'], context=context, domain_id=domain)
         from ..live import node_class
         nodes: list[PedsemNode] = []
         self.roles: dict[str, PedsemNode] = {}
@@ -524,13 +545,13 @@ class ReplaySession:
                 work: Path) -> dict[str, Any]:
         if mode == 'sensors':
             self._end_of_drive(executor, quiescence)
-        learner, mapper = self.roles['activity_learner'], self.roles['semantic_mapper']
+        learner, mapper = self.roles['activity_learner'], self.roles.get('semantic_mapper')
         before = getattr(mapper, 'result_count', 0)
         layers = _call_hook(learner, 'learn_now')
         if layers is None:
             raise ReplayInputError('no moving pedestrian tracks were found in the bags: nothing to map')
         deadline = time.monotonic() + self.options.stall_timeout
-        while getattr(mapper, 'result_count', 0) <= before:
+        while mapper is not None and getattr(mapper, 'result_count', 0) <= before:
             if time.monotonic() > deadline:
                 raise ReplayStall('the semantic mapper produced no map from the final activity layers')
             executor.spin_once(timeout_sec=0.01)
@@ -539,12 +560,23 @@ class ReplaySession:
         moving = getattr(model, 'moving_tracks_', None) or list(learner.tracks.values())
         if mode == 'sensors':
             self.roles['aggregator'].on_shutdown()  # every track is stored: checkpoint and close the store
-        files = mapper.save_outputs(work, tracks=[t.xy for t in moving])
+        if mapper is not None:
+            files = mapper.save_outputs(work, tracks=[t.xy for t in moving])
+        else:
+            files = {'picture': self._activity_picture(work, layers, learner, [t.xy for t in moving])}
         layers.save_npz(work / 'activity.npz')
         if mode == 'tracks':
             # The aggregator did not run: the store of the output holds the replayed tracks.
             self._write_store(work / 'tracks.sqlite3', list(learner.tracks.values()))
         return {'layers': layers, 'files': files, 'learner': learner, 'mapper': mapper}
+
+    @staticmethod
+    def _activity_picture(work: Path, layers: Any, learner: Any, tracks: list[np.ndarray]) -> Path:
+        """``activity_map.png``: the mean speed where observed, with the moving tracks (no prior)."""
+        from ..semantics.render import render_activity_map, write_png
+        image = render_activity_map(layers.geometry, layers['speed_mean'], layers['observed'], tracks,
+                                    max_speed=learner.params.display_max_speed)
+        return write_png(work / 'activity_map.png', image)
 
     def _flush_latched(self, executor: Executor, everyone: list[PedsemNode]) -> None:
         """Wait until the recorder (and every other subscriber) has the final maps as well.

@@ -6,6 +6,9 @@ grey (or an optional background image of the same size as the map, e.g. an aeria
 path cells are tinted blue, sidewalk green, crossing orange and entrance/exit cells red;
 entrance/exit objects are drawn as circles of their extent with their index; tracks, if given,
 as thin translucent dark polylines. A legend sits in the top-left corner.
+
+Without a road prior, :func:`render_activity_map` draws the activity layers alone: the mean
+walking speed on the observed cells (a colour scale), the tracks over it.
 """
 from __future__ import annotations
 
@@ -18,7 +21,7 @@ import numpy as np
 
 from pedsem_ros.core.grid import GridGeometry
 
-__all__ = ['LAYER_COLOURS', 'render_semantic_map', 'write_png']
+__all__ = ['LAYER_COLOURS', 'render_semantic_map', 'render_activity_map', 'write_png']
 
 #: BGR colours of the layers, drawn in this order (later on top).
 LAYER_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -95,6 +98,43 @@ def render_semantic_map(geometry: GridGeometry, road: np.ndarray, layers: dict[s
             cv2.rectangle(image, (6, y - 10), (18, y + 2), colour, -1)
             cv2.putText(image, name, (24, y), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (20, 20, 20), 1, cv2.LINE_AA)
             y += 16
+    return image
+
+
+def render_activity_map(geometry: GridGeometry, speed: np.ndarray, observed: np.ndarray,
+                        tracks: Iterable[np.ndarray] = (), pixels_per_cell: int = 2,
+                        max_speed: float = 2.0) -> np.ndarray:
+    """BGR uint8 picture of the activity layers: mean speed (m/s, ``0..max_speed`` on the
+    viridis scale) where ``observed`` > 0, light grey elsewhere; ``tracks`` are ``(n, 2)``
+    positions in the grid's frame (m), drawn as in :func:`render_semantic_map`; +y up."""
+    if pixels_per_cell < 1:
+        raise ValueError('pixels_per_cell must be >= 1')
+    if not max_speed > 0.0:
+        raise ValueError('max_speed must be positive')
+    speed = np.asarray(speed, dtype=np.float64)
+    seen = np.asarray(observed, dtype=np.float64) > 0
+    if speed.shape != geometry.shape or seen.shape != geometry.shape:
+        raise ValueError(f'speed and observed must have the map shape {geometry.shape}')
+    level = np.rint(255.0 * np.clip(np.nan_to_num(speed) / max_speed, 0.0, 1.0)).astype(np.uint8)
+    colours = cv2.applyColorMap(level.reshape(-1, 1), cv2.COLORMAP_VIRIDIS).reshape(*geometry.shape, 3)
+    image = np.where(seen[..., None], colours, np.uint8(228)).astype(np.uint8)
+    image = np.repeat(np.repeat(image, pixels_per_cell, axis=0), pixels_per_cell, axis=1)
+    image = np.ascontiguousarray(image[::-1])  # +y up
+    scale = pixels_per_cell / geometry.resolution
+    height_px = image.shape[0]
+    lines = []
+    for track in tracks:
+        xy = np.asarray(track, dtype=np.float64).reshape(-1, 2)
+        if len(xy) >= 2:
+            u = (xy[:, 0] - geometry.origin_x) * scale
+            v = height_px - (xy[:, 1] - geometry.origin_y) * scale
+            lines.append(np.column_stack([u, v]).round().astype(np.int32))
+    if lines:
+        overlay = image.copy()
+        cv2.polylines(overlay, lines, False, (60, 60, 60), 1, cv2.LINE_AA)
+        image = cv2.addWeighted(overlay, 0.35, image, 0.65, 0.0)
+    cv2.putText(image, f'mean speed 0..{max_speed:g} m/s', (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                (20, 20, 20), 1, cv2.LINE_AA)
     return image
 
 
