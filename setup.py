@@ -21,8 +21,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.json')),
         ('share/' + PACKAGE + '/config/worlds', glob('config/worlds/*.yaml')),
+        ('share/' + PACKAGE + '/config/examples', glob('config/examples/*.yaml')),
         ('share/' + PACKAGE + '/models', glob('models/*.json')),
     ],
     install_requires=[

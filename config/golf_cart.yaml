@@ -2,6 +2,13 @@
 #
 #   pedsem live --params config/golf_cart.yaml
 #   pedsem live --params config/golf_cart.yaml --ros-args -r lidar/points:=/ldmrs/cloud -r odom:=/cart/odom
+#   pedsem live --ros-args --params-file config/golf_cart.yaml -p aggregator_node:timeout:=3.0
+#
+# Relative paths below are in the data directory (pedsem live --data-dir DIR; default
+# $XDG_DATA_HOME/pedsem, else ~/.local/share/pedsem): the track store, the road prior in prior/
+# (road_map.yaml + road_links.yaml, as `pedsem map --prior` takes) and the saved semantic map.
+# Without prior/ the graph collects tracks and activity layers and says so; the mapper is not
+# started. `pedsem replay --params` puts the store and the maps into --out instead.
 #
 # Each section overrides only what differs from the node's own defaults (config/<node>.yaml, where
 # every parameter is documented with its unit and range). Topic names are not parameters: remap
@@ -16,7 +23,9 @@
 
 detector_node:
   ros__parameters:
-    use_laser_scan: false                 # the LD-MRS is the pedestrian sensor
+    # The LD-MRS is the pedestrian sensor; the cart has no leg-height 2D laser, so the laser
+    # chain is off (config/examples/laser_only.yaml is a robot with one).
+    use_laser_scan: false
     use_point_cloud: true
     use_camera: true
     lidar_frame: 'lidar'
@@ -43,15 +52,15 @@ aggregator_node:
   ros__parameters:
     map_frame: 'map'
     # completed tracks survive crashes and restarts here (SQLite, WAL)
-    store_path: '/var/lib/pedsem/completed_tracks.sqlite'
+    store_path: 'completed_tracks.sqlite'
 
 activity_learner_node:
   ros__parameters:
     map_frame: 'map'
-    # the campus road map: the activity layers use its grid, so the mapper can combine them
-    road_map_yaml: '/var/lib/pedsem/maps/campus_road_map.yaml'
+    # the road map: the activity layers use its grid, so the mapper can combine them
+    road_map_yaml: 'prior/road_map.yaml'
     # start from everything collected so far (the aggregator's store), then learn from the topic
-    store_path: '/var/lib/pedsem/completed_tracks.sqlite'
+    store_path: 'completed_tracks.sqlite'
     relearn_period: 300.0                 # relearn every 5 minutes if new tracks came in ...
     min_new_tracks: 50                    # ... or as soon as 50 new tracks arrived
     # the GP fits run in 2 worker processes, so a learning round does not hold the interpreter
@@ -62,7 +71,7 @@ activity_learner_node:
 semantic_mapper_node:
   ros__parameters:
     map_frame: 'map'
-    road_map_yaml: '/var/lib/pedsem/maps/campus_road_map.yaml'
-    road_links_yaml: '/var/lib/pedsem/maps/campus_road_links.yaml'
+    road_map_yaml: 'prior/road_map.yaml'
+    road_links_yaml: 'prior/road_links.yaml'
     # every new semantic map is also written here (map_server PGM + YAML per layer, PNG picture)
-    save_directory: '/var/lib/pedsem/semantic_map'
+    save_directory: 'semantic_map'

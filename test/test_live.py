@@ -18,10 +18,18 @@ REPO = Path(__file__).resolve().parents[1]
 GOLF_CART = REPO / 'config' / 'golf_cart.yaml'
 
 
-def test_golf_cart_parameters_are_declared_with_the_right_types():
-    document = yaml.safe_load(GOLF_CART.read_text())
+EXAMPLES = sorted((REPO / 'config' / 'examples').glob('*.yaml'))
+
+
+@pytest.mark.parametrize('path', [GOLF_CART, *EXAMPLES], ids=lambda p: p.name)
+def test_shipped_vehicle_parameters_are_declared_with_the_right_types(path):
+    from pedsem_ros.nodes.param_file import check_params_file
+    document = yaml.safe_load(path.read_text())
     classes = {node_class(role).NODE_NAME: node_class(role) for role in NODES}
-    assert set(document) == set(classes), 'one section per node, named as the node'
+    check_params_file(path, classes.values())
+    assert set(document) <= set(classes), 'sections named as the nodes'
+    if path == GOLF_CART:
+        assert set(document) == set(classes), 'one section per node'
     for node_name, section in document.items():
         declared = {p.name: p for p in classes[node_name].PARAMETERS}
         for name, value in section['ros__parameters'].items():
@@ -33,17 +41,14 @@ def test_golf_cart_parameters_are_declared_with_the_right_types():
 
 @pytest.fixture
 def live_params(tmp_path) -> tuple[Path, Path]:
-    """golf_cart.yaml with its /var/lib/pedsem paths moved under tmp_path, and a campus prior."""
+    """golf_cart.yaml as shipped, a data directory under tmp_path with a campus prior in prior/."""
+    import shutil
+
     from pedsem_ros.sim.track_level import generate_track_dataset
     dataset = tmp_path / 'dataset'
     generate_track_dataset('campus', dataset, duration_s=900.0, seed=4)
-    text = GOLF_CART.read_text().replace('/var/lib/pedsem', str(tmp_path / 'var'))
-    text = text.replace(str(tmp_path / 'var' / 'maps' / 'campus_road_map.yaml'), str(dataset / 'prior' / 'road_map.yaml'))
-    text = text.replace(str(tmp_path / 'var' / 'maps' / 'campus_road_links.yaml'),
-                        str(dataset / 'prior' / 'road_links.yaml'))
-    params = tmp_path / 'golf_cart.yaml'
-    params.write_text(text)
-    return params, dataset
+    shutil.copytree(dataset / 'prior', tmp_path / 'var' / 'prior')
+    return GOLF_CART, dataset
 
 
 def test_live_graph_maps_received_tracks_and_survives_ctrl_c(live_params, tmp_path, ros):
@@ -57,8 +62,8 @@ def test_live_graph_maps_received_tracks_and_survives_ctrl_c(live_params, tmp_pa
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                AMENT_PREFIX_PATH=sys.prefix)
     log = open(tmp_path / 'live.log', 'w')
-    proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'live', '--params', str(params)],
-                            env=env, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'live', '--params', str(params),
+                             '--data-dir', str(tmp_path / 'var')], env=env, stdout=log, stderr=subprocess.STDOUT)
     try:
         node = ros.node('track_source')
         publisher = node.create_publisher(PointCloud2, topics.COMPLETED_TRACKS, TRACKS_QOS)
@@ -170,3 +175,41 @@ def test_a_signal_mid_drive_stores_the_open_tracks_and_exits_cleanly(tmp_path, r
     assert int(flushed.group(2)) >= max(1, int(flushed.group(1)))
     with TrackStore(store) as opened:
         assert opened.integrity_ok() and len(opened) == int(flushed.group(2))
+
+
+def test_golf_cart_config_as_shipped_runs_without_a_prior_and_writes_only_into_the_data_dir(tmp_path, ros):
+    """``--ros-args --params-file config/golf_cart.yaml`` with a fresh HOME: the paths land in
+    ~/.local/share/pedsem, the missing prior is one line (no mapper), Ctrl-C exits 0."""
+    from sensor_msgs.msg import PointCloud2
+
+    from pedsem_ros import topics
+    from pedsem_ros.nodes.qos import TRACKS_QOS
+    home, cwd = tmp_path / 'home', tmp_path / 'cwd'
+    home.mkdir()
+    cwd.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ('XDG_DATA_HOME', 'ROS_LOG_DIR', 'ROS_HOME')}
+    env.update(HOME=str(home), ROS_DOMAIN_ID=str(ros.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               AMENT_PREFIX_PATH=sys.prefix)
+    log_path = tmp_path / 'live.log'
+    with open(log_path, 'w') as log:
+        proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'live', '--ros-args', '--params-file',
+                                 str(GOLF_CART), '-p', 'aggregator_node:timeout:=3.0'],
+                                env=env, cwd=cwd, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            node = ros.node('probe')
+            publisher = node.create_publisher(PointCloud2, topics.COMPLETED_TRACKS, TRACKS_QOS)
+            assert ros.spin_until(lambda: publisher.get_subscription_count() >= 1, timeout=60), log_path.read_text()
+            assert node.count_subscribers(topics.ACTIVITY_LAYERS) == 0   # no semantic mapper
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=60) == 0, log_path.read_text()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    output = log_path.read_text()
+    assert 'Traceback' not in output
+    assert output.count('no road prior') == 1, output
+    data = home / '.local' / 'share' / 'pedsem'
+    created = [p for p in home.rglob('*') if p.is_file()]
+    assert created and all(data in p.parents for p in created), created
+    assert (data / 'completed_tracks.sqlite').exists()
+    assert not any(cwd.iterdir())

@@ -101,21 +101,25 @@ def _rejected_summary(report: dict, top: int = 3) -> str:
 
 
 def _add_live(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser('live', help='run every node in one process (on the vehicle)')
+    p = subparsers.add_parser('live', help='run every node in one process (on the vehicle)',
+                              description='Run the node graph in one process. Everything after --ros-args goes '
+                                          'to rcl (--params-file, -p, -r), as with ros2 run.')
     p.add_argument('--params', type=Path, help='ROS parameter file with a section per node')
+    p.add_argument('--data-dir', type=Path, default=None,
+                   help='where relative file parameters (store, road prior, saved maps) and the ROS log are '
+                        '(default: $XDG_DATA_HOME/pedsem or ~/.local/share/pedsem)')
     p.add_argument('--nodes', nargs='+', help='run only these nodes (default: all six)')
     p.add_argument('--threads', type=int, default=None,
                    help='executor threads (default: one, a single-threaded executor; with more, rclpy\'s '
                         'multi-threaded executor loses messages at the sensors\' rates)')
-    p.add_argument('ros_args', nargs=argparse.REMAINDER, help='further arguments after --ros-args')
-    p.set_defaults(func=_run_live)
+    p.set_defaults(func=_run_live, ros_args=[])
 
 
 def _run_live(args: argparse.Namespace) -> int:
     from ..live import LiveError, run_live
     try:
         return run_live(params_file=args.params, node_names=args.nodes, threads=args.threads,
-                        ros_args=args.ros_args)
+                        ros_args=args.ros_args, data_dir=args.data_dir)
     except LiveError as err:
         print(f'pedsem live: error: {err}', file=sys.stderr)
         return EXIT_ERROR
@@ -183,7 +187,16 @@ def _default_ament_prefix() -> None:
 def main(argv: list[str] | None = None) -> int:
     _default_ament_prefix()
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if '--ros-args' in argv:   # rcl's arguments, as ros2 run passes them: only commands that run nodes take them
+        at = argv.index('--ros-args')
+        argv, ros_args = argv[:at], argv[at:]
     args = parser.parse_args(argv)
+    if ros_args:
+        if not hasattr(args, 'ros_args'):
+            parser.error(f'{args.command or "pedsem"} takes no --ros-args (pedsem live and pedsem node do)')
+        args.ros_args = ros_args
     if getattr(args, 'func', None) is None:
         parser.print_help()
         return EXIT_USAGE

@@ -104,10 +104,12 @@ class GraphStartError(RuntimeError):
 
 
 def run_graph(factories: Sequence[NodeFactory], args: list[str], *, multithreaded: bool = False,
-              num_threads: int | None = None, started: Callable[[NodeGraph], None] | None = None) -> int:
+              num_threads: int | None = None, started: Callable[[NodeGraph], None] | None = None,
+              parameters: Mapping[str, Mapping[str, Any]] | None = None) -> int:
     """Body of ``pedsem live`` and of every node's ``main()``: init rclpy with ``args`` and without
     its signal handlers, make the nodes, spin until SIGINT/SIGTERM or shutdown, then flush them in
-    pipeline order and destroy them (:mod:`pedsem_ros.nodes.shutdown`). Exit status: 0, 1 when
+    pipeline order and destroy them (:mod:`pedsem_ros.nodes.shutdown`). ``parameters`` are
+    :class:`NodeGraph`'s overrides by node name (they win over ``args``). Exit status: 0, 1 when
     the shutdown lost something (a hook failed, a helper did not finish; printed in one line),
     130 for a second Ctrl-C during the flush.
     Raises :class:`GraphStartError` when the nodes cannot be made."""
@@ -117,7 +119,8 @@ def run_graph(factories: Sequence[NodeFactory], args: list[str], *, multithreade
     try:
         with StopSignal() as stop:
             try:
-                graph = NodeGraph(factories, multithreaded=multithreaded, num_threads=num_threads)
+                graph = NodeGraph(factories, multithreaded=multithreaded, num_threads=num_threads,
+                                  parameters=parameters)
             except (ValueError, RuntimeError, ParameterException) as err:
                 raise GraphStartError(' '.join(str(err).split()) or type(err).__name__) from err
             if started is not None:
