@@ -1,6 +1,7 @@
 """The ``pedsem`` command: replay bags into a semantic map, run live, simulate, inspect bags.
 
     pedsem replay BAG [BAG ...] --out DIR     the whole node graph on recorded data (sim time)
+    pedsem map STORE_OR_BAG ... --prior DIR --out DIR   map the stored tracks of many drives
     pedsem live --params config/golf_cart.yaml every node in one process, on the vehicle
     pedsem simulate sensors|tracks ...        make simulator datasets (see docs/simulator.md)
     pedsem bag info BAG                       topics, types, counts and span of a bag
@@ -171,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_live(subparsers)
     _add_bag(subparsers)
     _add_demo(subparsers)
+    from .map import add_subcommand as add_map
+    add_map(subparsers)
     from ..sim.cli import add_subcommands
     add_subcommands(subparsers)
     return parser

@@ -116,6 +116,8 @@ class ReplayOptions:
     #: The odometry frame is the map frame (no localisation): True, False, or None for "when the
     #: sensor bags have no localisation topic" (then with a warning).
     odometry_as_map: bool | None = None
+    #: Entries put over the complete report's (``pedsem map`` names its inputs there).
+    report_extra: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 class _Progress:
@@ -602,7 +604,7 @@ class ReplaySession:
                 work: Path, sim_seconds: float) -> dict[str, Any]:
         from .report import build_report, write_report
         report = {'status': 'complete', 'warnings': list(self.warnings),
-                  **build_report(self, result, nodes, mode, files, work, sim_seconds)}
+                  **build_report(self, result, nodes, mode, files, work, sim_seconds), **self.options.report_extra}
         if mode == 'sensors':   # how much made it through each stage
             report['perception'] = {
                 'detection_messages': self.roles['detector'].processed,
