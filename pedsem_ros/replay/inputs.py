@@ -1,7 +1,9 @@
 """What a bag holds, seen by the replay: which topics feed the graph, with which types, in which mode.
 
 Bag topic names are matched after remapping (``--remap bag_topic:=graph_topic``), and with or
-without a leading slash. A topic the graph consumes must carry the type the graph expects.
+without a leading slash. As with ``ros2 bag play --remap``, a rule renames a bag's topic and
+nothing else (rcl never sees it: the graph's own topics keep their names), and a rule whose
+source topic is in no bag is an error. A topic the graph consumes must carry the type the graph expects.
 A mismatch, or a type nobody can decode, is a :class:`ReplayInputError`, never a traceback.
 """
 from __future__ import annotations
@@ -142,6 +144,11 @@ def plan_bags(paths: Iterable[str | Path], remap: Mapping[str, str] | None = Non
     plans = [_inspect(Path(p), remap or {}, mode) for p in paths]
     if not plans:
         raise ReplayInputError('no bag given')
+    in_bags = {_normal(t) for plan in plans for t in (*plan.play, *plan.ground_truth, *plan.ignored)}
+    unknown = sorted(source for source in (remap or {}) if source not in in_bags)
+    if unknown:   # as ros2 bag play --remap: a rule renames bag topics only, so it must name one
+        raise ReplayInputError(f'--remap of {", ".join(repr(t) for t in unknown)}: no such topic in the bags '
+                               f'(they have {sorted(in_bags)})')
     modes = {p.mode for p in plans}
     if len(modes) > 1:
         raise ReplayInputError('all bags must be of one kind (sensor bags or completed-track bags); got '
