@@ -3,6 +3,7 @@
     pedsem replay BAG [BAG ...] --out DIR     the whole node graph on recorded data (sim time)
     pedsem map STORE_OR_BAG ... --prior DIR --out DIR   map the stored tracks of many drives
     pedsem live --params config/golf_cart.yaml every node in one process, on the vehicle
+    pedsem node NAME [--ros-args ...]         one node (NAME --help: its parameters)
     pedsem simulate sensors|tracks ...        make simulator datasets (see docs/simulator.md)
     pedsem bag info BAG                       topics, types, counts and span of a bag
     pedsem demo --out DIR                     what `make demo` runs
@@ -174,6 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo(subparsers)
     from .map import add_subcommand as add_map
     add_map(subparsers)
+    from .node import add_subcommand as add_node
+    add_node(subparsers)
     from ..sim.cli import add_subcommands
     add_subcommands(subparsers)
     return parser

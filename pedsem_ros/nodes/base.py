@@ -431,10 +431,16 @@ def _with_default_params(args: list[str] | None, node_cls: type[PedsemNode]) -> 
 
 def run_node(node_cls: type[PedsemNode], args: list[str] | None = None, multithreaded: bool = False) -> int:
     """Body of a node's ``main()``: :func:`pedsem_ros.nodes.compose.run_graph` with this one node
-    and its ``config/<node>.yaml`` defaults; bad parameters are one line and exit status 1."""
+    and its ``config/<node>.yaml`` defaults; bad parameters are one line and exit status 1.
+    ``--help`` (before ``--ros-args``) prints the declared parameters and returns 0."""
     from .compose import GraphStartError, run_graph
+    from .help import parameter_help, wants_help
+    argv = list(sys.argv if args is None else args)
+    if wants_help(argv):   # the declared parameters, without starting the node
+        sys.stdout.write(parameter_help(node_cls, Path(argv[0]).name if argv else None))
+        return 0
     try:
-        return run_graph([node_cls], _with_default_params(args, node_cls), multithreaded=multithreaded)
+        return run_graph([node_cls], _with_default_params(argv, node_cls), multithreaded=multithreaded)
     except GraphStartError as err:
         print(f'{node_cls.NODE_NAME}: error: {err}', file=sys.stderr)
         return 1
