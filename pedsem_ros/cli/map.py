@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
             options = ReplayOptions(bags=[bag], out=args.out, mode='tracks', params_file=args.params,
                                     road_map=road_map, road_links=road_links, record=not args.no_record,
                                     progress=args.progress, domain_id=args.domain_id, report_extra=extra)
-            report = ReplaySession(options, log=lambda text: print(text.replace('pedsem replay', 'pedsem map'),
+            report = ReplaySession(options, log=lambda text: print(text.replace("pedsem replay", "pedsem map"),
                                                                    file=sys.stderr)).run()
     except (ReplayInputError, ReplayStall) as err:
         print(f'pedsem map: error: {err}', file=sys.stderr)

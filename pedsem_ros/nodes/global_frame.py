@@ -9,6 +9,7 @@ decided at once (released with the latest usable fix, or dropped).
 """
 from __future__ import annotations
 
+import collections
 import math
 import time
 from typing import Any
@@ -85,10 +86,15 @@ class GlobalFrameNode(PedsemNode):
         self._reported: dict[str, int] = {}
         self._last_input_wall = time.monotonic()
         self.published = 0
+        #: ``(stamp s, T_map_odom)`` each time the transform of the released messages changed;
+        #: ``pedsem replay`` takes them (:meth:`take_transforms_used`) for its bag's /tf.
+        self.transforms_used: collections.deque[tuple[float, Pose2D]] = collections.deque(maxlen=10_000)
+        self._last_transform: Pose2D | None = None
         self.pub = self.create_publisher(PointCloud2, topics.TRACKED_MAP, STREAM_QOS)
         self.create_subscription(Odometry, topics.ODOM, self._on_odometry, SENSOR_QOS, view=True)
         self._odometry_is_map = self.params.localisation_source == 'odometry'
         self._next_odometry_fix = -math.inf
+        self._last_transform = None
         if self._odometry_is_map:
             self.get_logger().warning(f'localisation_source is odometry: {self.params.map_frame} is '
                                       f'{self.params.odom_frame}, and the tracks drift as the odometry does')
@@ -97,6 +103,12 @@ class GlobalFrameNode(PedsemNode):
                                      STREAM_QOS, view=True)
         self.create_subscription(PointCloud2, topics.TRACKED, self._on_tracks, STREAM_QOS, view=True)
         self._idle_timer = self.create_timer(0.25, self._on_idle_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def take_transforms_used(self) -> list[tuple[float, Pose2D]]:
+        """The ``(stamp s, T_map_odom)`` changes since the last call (oldest first)."""
+        taken = list(self.transforms_used)
+        self.transforms_used.clear()
+        return taken
 
     def reset(self) -> None:
         """Forget odometry, localisation and held messages (between replayed drives)."""
@@ -176,6 +188,9 @@ class GlobalFrameNode(PedsemNode):
     # ------------------------------------------------------------------ output
     def _publish(self, released: list[Released]) -> None:
         for item in released:
+            if item.map_from_odom is not None and item.map_from_odom != self._last_transform:
+                self._last_transform = item.map_from_odom
+                self.transforms_used.append((item.stamp, item.map_from_odom))
             self.pub.publish(encode_tracks(item.rows, frame_id=self.params.map_frame, stamp=to_time_msg(item.stamp),
                                            serialized=True))
             self.published += 1

@@ -82,6 +82,7 @@ class Released:
             tracks across a localisation jump; released before the data message that caused it).
         epoch: the localisation epoch used.
         fix_age: ``stamp`` minus the stamp of the fix used, s.
+        map_from_odom: the ``T_map_odom`` the rows were transformed with.
     """
 
     stamp: float
@@ -89,6 +90,7 @@ class Released:
     kind: str
     epoch: int
     fix_age: float
+    map_from_odom: Pose2D | None = None
 
 
 def map_from_odom(loc_pose: Pose2D, odom_pose: Pose2D) -> Pose2D:
@@ -379,8 +381,8 @@ class GlobalFrameTransformer:
                 self._track_last.move_to_end(tid)
         if split_rows:
             out.append(Released(held.stamp, np.array(split_rows, dtype=rows.dtype), 'split', fix.epoch,
-                                held.stamp - fix.stamp))
-        out.append(Released(held.stamp, rows, 'data', fix.epoch, held.stamp - fix.stamp))
+                                held.stamp - fix.stamp, fix.map_from_odom))
+        out.append(Released(held.stamp, rows, 'data', fix.epoch, held.stamp - fix.stamp, fix.map_from_odom))
         self.counts['released'] += 1
         return out
 

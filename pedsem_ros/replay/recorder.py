@@ -25,7 +25,7 @@ class RecorderNode(PedsemNode):
         super().__init__(self.NODE_NAME, **kwargs)
         self._clock_ns = clock_ns if clock_ns is not None else lambda: self.get_clock().now().nanoseconds
         topics = list(topics)
-        self._writer = BagWriter(path, storage='mcap', latched=[self.resolve_topic_name(t) for t in latched])
+        self._writer = BagWriter(path, storage='mcap', latched=[self.resolve_topic_name(t) for t in latched] + ['/tf_static'])
         self.recorded = 0
         for topic, msgtype, msg_class in topics:
             resolved = self.resolve_topic_name(topic)
@@ -39,6 +39,12 @@ class RecorderNode(PedsemNode):
             self._writer.write_raw(topic, msgtype, data, self._clock_ns())
             self.recorded += 1
         return record
+
+    def record_raw(self, topic: str, msgtype: str, data: bytes, t_ns: int | None = None) -> None:
+        """Record CDR bytes the session made itself (``/tf``), at ``t_ns`` or the current clock."""
+        if self._writer is not None:
+            self._writer.write_raw(topic, msgtype, data, self._clock_ns() if t_ns is None else t_ns)
+            self.recorded += 1
 
     def close(self) -> None:
         if self._writer is not None:

@@ -35,6 +35,7 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import PointCloud2
 
 from .. import topics
@@ -45,6 +46,7 @@ from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode, latched_map
 from ..nodes.param_file import ParamFileError, check_params_file
 from .clock import SharedSimClock
 from .engine import OrderedBatch, Quiescence, ReplayStall
+from .frames import TF_TYPE, map_odom_transform, odometry_transform, sensor_transforms, tf_message
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .player import BagPlayerNode
 from .recorder import RecorderNode
@@ -81,6 +83,8 @@ HELPER_MAX_LAG = 5.0
 # What the player and the helper may have in flight must fit every subscription's history
 # (``reliable_inputs``), with room for a node that publishes several messages in one callback.
 assert HELPER_LEAD + PLAY_BATCH <= REPLAY_INPUT_DEPTH // 2
+#: Odometry stored as CDR, decoded for the output bag's /tf (rosbags objects, not rclpy ones).
+_ODOMETRY_STORE = get_typestore(Stores.ROS2_JAZZY)
 #: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
 _read_cloud = view_reader(PointCloud2, deserialize_message)
 
@@ -172,6 +176,7 @@ class ReplaySession:
         self.replayed_sim_s = 0.0  #: simulated seconds replayed so far (read by benchmarks' samplers)
         self.phase = 'setup'       #: 'setup', 'play', 'learn_and_map', 'done' (ditto)
         self.has_prior = True      #: False: no road prior, so tracks and activity only (set by run())
+        self._recorder: RecorderNode | None = None
 
     # ---- set-up -------------------------------------------------------------------------------
     def _resolve_files(self) -> dict[str, Path | None]:
@@ -335,6 +340,9 @@ class ReplaySession:
                 recorder = RecorderNode(work / 'bag', sorted(set(recorded), key=lambda r: r[0]),
                                         latched=_latched_topics(nodes), clock_ns=lambda: player.clock_ns or 0,
                                         context=context, reliable_inputs=True, start_parameter_services=False)
+            self._recorder = recorder
+            if recorder is not None and mode == 'sensors':
+                self._record_sensor_frames(recorder)
             everyone = nodes + [player] + ([recorder] if recorder else [])
             executor = self._make_executor(context)
             for node in everyone:
@@ -461,6 +469,8 @@ class ReplaySession:
                             self._wait_after_publish(executor, quiescence)
                         player.publish(target, msg)
                         batch.add(resolved, message)
+                        if target == topics.ODOM and self._recorder is not None:
+                            self._record_odometry_frame(message)
                         done += 1
                         self.replayed_sim_s = sim_seconds + (message.t_ns - plan.start_ns) * 1e-9
                         progress.update(done, self.replayed_sim_s)
@@ -509,6 +519,37 @@ class ReplaySession:
         """Wait until the graph has processed what the player published (bytes a node cannot
         decode are counted by that node as rejected input, and processed all the same)."""
         quiescence.wait(executor, timeout=self.options.stall_timeout, **self._helper_lead)
+        self._record_map_frames()
+
+    # ---- frames in the output bag (replay/frames.py) ------------------------------------------
+    def _record_sensor_frames(self, recorder: RecorderNode) -> None:
+        """``/tf_static``: base_link -> each sensor the detector uses, at its configured pose."""
+        p = self.roles['detector'].params
+        sensors = [(frame, pose) for used, frame, pose in (
+            (p.use_laser_scan, p.laser_frame, p.laser_pose), (p.use_point_cloud, p.lidar_frame, p.lidar_pose),
+            (p.use_camera, p.camera_frame, p.camera_pose)) if used]
+        start = self.plans[0].start_ns
+        recorder.record_raw('/tf_static', TF_TYPE, tf_message(sensor_transforms(start, p.base_frame, sensors)), start)
+
+    def _record_odometry_frame(self, message: Any) -> None:
+        """``/tf``: odom -> base_link of one odometry message the graph was given."""
+        msg = message.msg
+        if isinstance(msg, bytes):
+            try:
+                msg = _ODOMETRY_STORE.deserialize_cdr(msg, 'nav_msgs/msg/Odometry')
+            except Exception:  # noqa: BLE001 - undecodable bytes: the tracker counts them as rejected
+                return
+        self._recorder.record_raw('/tf', TF_TYPE, tf_message([odometry_transform(msg)]), message.t_ns)
+
+    def _record_map_frames(self) -> None:
+        """``/tf``: map -> odom each time the global frame's transform changed."""
+        node = self.roles.get('global_frame') if self._recorder is not None else None
+        if node is None:
+            return
+        p = node.params
+        for stamp, pose in node.take_transforms_used():
+            self._recorder.record_raw('/tf', TF_TYPE, tf_message([map_odom_transform(stamp, pose, p.map_frame,
+                                                                                      p.odom_frame)]))
 
     def _helper_max_lag(self) -> float:
         """How far (s of bag time) the detector's helper may fall behind the player."""
@@ -537,6 +578,7 @@ class ReplaySession:
         for role in ('tracker', 'aggregator'):
             _call_hook(self.roles[role], 'flush')
             quiescence.wait(executor, timeout=self.options.stall_timeout)
+        self._record_map_frames()
 
     def _between_drives(self, executor: Executor, quiescence: Quiescence, nodes: list[PedsemNode]) -> None:
         self._end_of_drive(executor, quiescence)
