@@ -5,7 +5,7 @@ activity_learner_node:
     map_frame: 'map'
     # map_server YAML whose geometry the layers use; empty: width/height/... below (read-only)
     road_map_yaml: ''
-    # cell size when road_map_yaml is empty, m [0.05 .. 10.0] (read-only)
+    # cell size when road_map_yaml is empty (0.5: about the width of one walking person), m [0.05 .. 10.0] (read-only)
     resolution: 0.5
     # x of the grid corner when road_map_yaml is empty, m [-10000000.0 .. 10000000.0] (read-only)
     origin_x: 0.0
@@ -15,7 +15,7 @@ activity_learner_node:
     width: 0
     # grid rows when road_map_yaml is empty; 0: fit the tracks [0 .. 100000] (read-only)
     height: 0
-    # margin around the tracks of an automatic grid, m [0.0 .. 1000.0]
+    # margin around the tracks of an automatic grid (10: five initial GP length scales, beyond the observed cells, about one length scale from the tracks), m [0.0 .. 1000.0]
     auto_margin: 10.0
     # aggregation store (SQLite) read once at start; empty: only the topic (read-only)
     store_path: ''

@@ -8,7 +8,7 @@
     pedsem bag info BAG                       topics, types, counts and span of a bag
     pedsem demo --out DIR                     what `make demo` runs
 
-Errors in the input (a missing road prior, a corrupt bag, a topic of the wrong type) end with
+Errors in the input (half a road prior, a corrupt bag, a topic of the wrong type) end with
 one clear line on stderr and a non-zero exit status, never a traceback.
 """
 from __future__ import annotations

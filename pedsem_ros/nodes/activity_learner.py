@@ -23,7 +23,8 @@ uses it once at the end, with the count and timer triggers switched off).
 
 The grid comes from ``road_map_yaml`` (a map_server YAML, as the semantic mapper uses), else from
 ``width``/``height``/``resolution``/``origin_x``/``origin_y``; with a zero width or height it
-covers the tracks' bounding box plus ``auto_margin``. Bad input (undecodable messages, a wrong
+covers the tracks' bounding box plus ``auto_margin`` (what ``pedsem replay`` and ``pedsem live``
+use without a road prior). Bad input (undecodable messages, a wrong
 frame, non-finite rows) is logged, counted by reason in ``error_counts`` and skipped.
 """
 from __future__ import annotations
@@ -102,7 +103,8 @@ class ActivityLearnerNode(PedsemNode):
         Param('map_frame', 'map', 'frame of the completed tracks and of the activity layers', read_only=True),
         Param('road_map_yaml', '', 'map_server YAML whose geometry the layers use; empty: width/height/... below',
               read_only=True),
-        Param('resolution', 0.5, 'cell size when road_map_yaml is empty, m', min=0.05, max=10.0, read_only=True),
+        Param('resolution', 0.5, 'cell size when road_map_yaml is empty (0.5: about the width of one walking '
+              'person), m', min=0.05, max=10.0, read_only=True),
         Param('origin_x', 0.0, 'x of the grid corner when road_map_yaml is empty, m', min=-1e7, max=1e7,
               read_only=True),
         Param('origin_y', 0.0, 'y of the grid corner when road_map_yaml is empty, m', min=-1e7, max=1e7,
@@ -111,7 +113,8 @@ class ActivityLearnerNode(PedsemNode):
               read_only=True),
         Param('height', 0, 'grid rows when road_map_yaml is empty; 0: fit the tracks', min=0, max=100000,
               read_only=True),
-        Param('auto_margin', 10.0, 'margin around the tracks of an automatic grid, m', min=0.0, max=1000.0),
+        Param('auto_margin', 10.0, 'margin around the tracks of an automatic grid (10: five initial GP length '
+              'scales, beyond the observed cells, about one length scale from the tracks), m', min=0.0, max=1000.0),
         Param('store_path', '', 'aggregation store (SQLite) read once at start; empty: only the topic',
               read_only=True),
         Param('min_tracks', 5, 'no learning before this many distinct tracks', min=1, max=10000000),
