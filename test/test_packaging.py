@@ -126,3 +126,17 @@ def test_cores_never_import_rclpy(subpackage):
         if subpackage in MESSAGE_FREE:
             msgs = {name for name in imported_top_modules(path) if name.endswith('.msg')}
             assert not msgs, f'{path.relative_to(REPO)} imports message packages {msgs}'
+
+
+def test_console_scripts_are_on_path_and_where_ros2_run_looks():
+    """``make setup`` leaves every console script runnable from the venv's bin/ (on PATH) and in
+    lib/pedsem_ros/ (``ros2 run``), whichever of the two the install wrote it into."""
+    prefix = Path(sys.prefix)
+    if not (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'pedsem_ros').exists():
+        pytest.skip('pedsem_ros is not installed in this prefix (run through `make test`)')
+    names = re.findall(r"'(\w+_node)': 'pedsem_ros\.nodes", setup_py_text()) + ['pedsem']
+    assert len(names) == 7
+    for name in names:
+        for where in (prefix / 'bin' / name, prefix / 'lib' / 'pedsem_ros' / name):
+            assert where.exists(), f'{where} is missing or a dangling link'
+            assert where.resolve().read_text().startswith('#!'), where

@@ -192,3 +192,21 @@ def test_a_ros1_scan_and_odom_bag_without_prior_or_localisation_gives_tracks_and
     speeds = layers['speed_mean'][layers['observed'] > 0]
     assert 0.5 < float(np.median(speeds)) < 2.0       # people walk: about 1.3 m/s
     assert (out / 'activity_map.png').exists() and (out / 'report.md').exists()
+
+
+def test_a_vehicle_parameter_file_writes_nothing_outside_out(small_dataset, tmp_path, monkeypatch, capfd):
+    """config/golf_cart.yaml in a replay: its store, prior and save directory (relative, in the
+    vehicle's data directory) are neither read nor written; the maps go into --out."""
+    home, cwd = tmp_path / 'home', tmp_path / 'cwd'
+    home.mkdir()
+    cwd.mkdir()
+    monkeypatch.setenv('HOME', str(home))
+    monkeypatch.delenv('XDG_DATA_HOME', raising=False)
+    monkeypatch.chdir(cwd)
+    out = tmp_path / 'out'
+    assert pedsem(['replay', str(small_dataset / 'bag'), '--params', str(REPO / 'config' / 'golf_cart.yaml'),
+                   '--out', str(out), '--quiet', '--no-record', '--domain-id', '78']) == 0
+    assert (out / 'path.pgm').exists() and (out / 'tracks.sqlite3').exists()
+    assert not any(cwd.iterdir())
+    # rcl's own log (~/.ros/log, or ROS_LOG_DIR) is all a replay writes outside --out
+    assert {p.relative_to(home).parts[:2] for p in home.rglob('*') if p.is_file()} <= {('.ros', 'log')}
