@@ -177,9 +177,10 @@ def test_a_signal_mid_drive_stores_the_open_tracks_and_exits_cleanly(tmp_path, r
         assert opened.integrity_ok() and len(opened) == int(flushed.group(2))
 
 
-def test_golf_cart_config_as_shipped_runs_without_a_prior_and_writes_only_into_the_data_dir(tmp_path, ros):
-    """``--ros-args --params-file config/golf_cart.yaml`` with a fresh HOME: the paths land in
-    ~/.local/share/pedsem, the missing prior is one line (no mapper), Ctrl-C exits 0."""
+@pytest.mark.parametrize('form', ['--params', '--ros-args'])
+def test_golf_cart_config_as_shipped_runs_without_a_prior_and_writes_only_into_the_data_dir(tmp_path, ros, form):
+    """``--params config/golf_cart.yaml`` or ``--ros-args --params-file ...`` with a fresh HOME:
+    the paths land in ~/.local/share/pedsem, the missing prior is one line (no mapper), Ctrl-C exits 0."""
     from sensor_msgs.msg import PointCloud2
 
     from pedsem_ros import topics
@@ -192,8 +193,9 @@ def test_golf_cart_config_as_shipped_runs_without_a_prior_and_writes_only_into_t
                AMENT_PREFIX_PATH=sys.prefix)
     log_path = tmp_path / 'live.log'
     with open(log_path, 'w') as log:
-        proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'live', '--ros-args', '--params-file',
-                                 str(GOLF_CART), '-p', 'aggregator_node:timeout:=3.0'],
+        args = (['--params', str(GOLF_CART)] if form == '--params' else
+                ['--ros-args', '--params-file', str(GOLF_CART), '-p', 'aggregator_node:timeout:=3.0'])
+        proc = subprocess.Popen([sys.executable, '-m', 'pedsem_ros.cli.main', 'live', *args],
                                 env=env, cwd=cwd, stdout=log, stderr=subprocess.STDOUT)
         try:
             node = ros.node('probe')
