@@ -66,6 +66,7 @@ def test_track_replay_without_a_prior_learns_the_same_activity(small_dataset, tm
         assert (out / name).exists(), name
     for name in SEMANTIC_FILES:
         assert not (out / name).exists(), name
+    assert '- semantic layers: none (no road prior)' in (out / 'report.md').read_text()
     with BagReader(out / 'bag') as bag:
         recorded = set(bag.topics())
     assert '/activity/layers' in recorded and not any(t.startswith('/semantic/') for t in recorded)

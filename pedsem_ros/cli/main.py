@@ -29,12 +29,14 @@ def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('bags', nargs='+', type=Path, help='rosbag2 directories/files or ROS 1 .bag files')
     p.add_argument('--out', required=True, type=Path, help='output directory (replaced atomically)')
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
-                   help='bag topic -> graph topic (repeatable), e.g. /velodyne/scan:=scan')
+                   help='bag topic -> graph topic (repeatable), e.g. /velodyne/scan:=scan; as ros2 bag play '
+                        '--remap: bag topics only, and the source must be in a bag')
     p.add_argument('--remap-file', type=Path, help='YAML mapping of bag topic to graph topic')
     p.add_argument('--mode', choices=('auto', 'sensors', 'tracks'), default='auto',
                    help='what the bags hold (default: decided from their topics)')
     p.add_argument('--params', type=Path, help='ROS parameter file for the nodes (e.g. config/golf_cart.yaml)')
-    p.add_argument('--road-map', type=Path, help='road prior map_server YAML (default: prior/ beside the bag)')
+    p.add_argument('--road-map', type=Path, help='road prior map_server YAML (default: prior/ beside the bag; '
+                                                 'without a prior: tracks and activity layers only)')
     p.add_argument('--road-links', type=Path, help='road links YAML (default: prior/ beside the bag)')
     p.add_argument('--ground-truth', type=Path, help='simulator ground_truth/ folder (default: beside the bag)')
     p.add_argument('--no-record', action='store_true', help='do not write the output bag')

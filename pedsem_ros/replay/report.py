@@ -215,7 +215,8 @@ def write_report(report: dict[str, Any], work: Path) -> None:
         f"played at {_fmt(report['replay_rate_x_real_time'], 1)}x real time; total {report['timings'].get('total_s', 0):.1f} s",
         f"- tracks: {c['tracks_total']} ({c['moving']} moving, {c['static']} static, {c['noisy']} noisy); "
         f"clusters A/B: {c['cluster_a']}/{c['cluster_b']}; {c['tuples']} tuples",
-        f"- entrance/exit objects: {c['entrance_exit_objects']}",
+        (f"- entrance/exit objects: {c['entrance_exit_objects']}" if report.get('road_map')
+         else '- semantic layers: none (no road prior)'),
         f"- timings: playing the bags {report['timings'].get('play_s', 0):.1f} s, learning and mapping "
         f"{report['timings'].get('learn_and_map_s', 0):.1f} s",
     ]
