@@ -20,18 +20,26 @@ REPO = Path(__file__).resolve().parents[1]
 DEMO = REPO / 'bags' / 'demo_campus'
 
 
-def test_tf_message_round_trips_through_rosbags():
+def test_tf_message_is_the_bytes_rosbags_writes_and_round_trips():
     from rosbags.typesys import Stores, get_typestore
     store = get_typestore(Stores.ROS2_JAZZY)
     transforms = sensor_transforms(1_700_000_000_250_000_000, 'base_link',
-                                   [('/laser', [1.9, 0.0, 0.35, 0.0, 0.0, math.pi / 2])])
-    msg = store.deserialize_cdr(tf_message(transforms), 'tf2_msgs/msg/TFMessage')
-    (t,) = msg.transforms
-    assert (t.header.frame_id, t.child_frame_id) == ('base_link', 'laser')
-    assert (t.header.stamp.sec, t.header.stamp.nanosec) == (1_700_000_000, 250_000_000)
-    assert t.transform.translation.x == 1.9 and t.transform.translation.z == 0.35
-    q = t.transform.rotation
+                                   [('/laser', [1.9, 0.0, 0.35, 0.0, 0.0, math.pi / 2]),
+                                    ('camera_optical', [1.8, 0.1, 1.25, -math.pi / 2, 0.0, -math.pi / 2])])
+    transforms.append((5, '/odom', 'base_link_with_a_longer_name', (1.0, -2.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
+    data = tf_message(transforms)
+    msg = store.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage')
+    assert store.serialize_cdr(msg, 'tf2_msgs/msg/TFMessage').tobytes() == data   # padding and all
+    first, second, third = msg.transforms
+    assert (first.header.frame_id, first.child_frame_id) == ('base_link', 'laser')
+    assert (first.header.stamp.sec, first.header.stamp.nanosec) == (1_700_000_000, 250_000_000)
+    assert first.transform.translation.x == 1.9 and first.transform.translation.z == 0.35
+    q = first.transform.rotation
     assert quaternion_to_yaw(np.array([q.x, q.y, q.z, q.w])) == pytest.approx(math.pi / 2)
+    assert second.child_frame_id == 'camera_optical' and second.transform.translation.y == 0.1
+    assert (third.header.frame_id, third.child_frame_id, third.header.stamp.nanosec) == (
+        'odom', 'base_link_with_a_longer_name', 5)
+    assert (third.transform.translation.x, third.transform.translation.y, third.transform.rotation.w) == (1.0, -2.0, 1.0)
 
 
 @pytest.fixture(scope='module')
