@@ -5,7 +5,8 @@
 Prints, per message type of the graph's hot topics, the time to turn received bytes into
 something a callback reads (rclpy ``deserialize_message`` vs :mod:`pedsem_ros.conversions.cdr`),
 the time to produce the bytes a publisher sends (``encode_tracks`` + ``serialize_message`` vs
-``encode_tracks(serialized=True)``), and one publish-to-callback hop between two nodes in one
+``encode_tracks(serialized=True)``; an odometry message to the replay's ``/tf`` bytes with rosbags'
+objects vs :mod:`pedsem_ros.replay.frames`), and one publish-to-callback hop between two nodes in one
 process on the events executor, with a message-object subscription and with a ``view``
 subscription. All in one run, so the ratios hold whatever the machine's speed that minute.
 """
@@ -90,6 +91,27 @@ def main() -> int:
     slow = per_call_us(lambda: serialize_message(encode_tracks(tracks, stamp=stamp)), args.n)
     fast = per_call_us(lambda: encode_tracks(tracks, stamp=stamp, serialized=True), args.n)
     print(f'{"encode 8 tracked pedestrians to bytes":42s} {slow:11.1f} us {fast:7.1f} us {slow / fast:6.1f}x')
+    # the replay's /tf per odometry message (replay/frames.py): rosbags objects against direct CDR
+    from rosbags.typesys import Stores, get_typestore
+
+    from pedsem_ros.replay.frames import odometry_transform, tf_message
+    store = get_typestore(Stores.ROS2_JAZZY)
+    data = serialize_message(odometry)
+
+    def with_rosbags() -> None:
+        t = odometry_transform(store.deserialize_cdr(data, 'nav_msgs/msg/Odometry'))
+        types = store.types
+        header = types['std_msgs/msg/Header'](stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=t[0]),
+                                              frame_id=t[1])
+        transform = types['geometry_msgs/msg/Transform'](translation=types['geometry_msgs/msg/Vector3'](*t[3]),
+                                                         rotation=types['geometry_msgs/msg/Quaternion'](*t[4]))
+        msg = types['tf2_msgs/msg/TFMessage'](transforms=[types['geometry_msgs/msg/TransformStamped'](
+            header=header, child_frame_id=t[2], transform=transform)])
+        store.serialize_cdr(msg, 'tf2_msgs/msg/TFMessage')
+
+    slow = per_call_us(with_rosbags, args.n)
+    fast = per_call_us(lambda: tf_message([odometry_transform(cdr.decode_odometry(data))]), args.n)
+    print(f'{"odometry bytes -> /tf bytes (rosbags/CDR)":42s} {slow:11.1f} us {fast:7.1f} us {slow / fast:6.1f}x')
     print()
     print(f'{"one hop, node to node (events executor)":42s} {"object sub":>14s} {"view sub":>10s} {"ratio":>7s}')
     hops = max(500, args.n // 5)
