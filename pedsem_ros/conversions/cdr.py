@@ -33,7 +33,8 @@ __all__ = ['CdrError', 'CdrUnsupported', 'Time', 'Header', 'PointField', 'PointC
            'Pose', 'PoseWithCovariance', 'Vector3', 'Twist', 'TwistWithCovariance', 'Odometry',
            'PoseWithCovarianceStamped', 'LaserScan', 'CompressedImage', 'RegionOfInterest', 'CameraInfo',
            'decode_pointcloud2', 'decode_odometry', 'decode_pose_with_covariance_stamped', 'decode_laserscan',
-           'decode_compressed_image', 'decode_camera_info', 'encode_pointcloud2', 'encode_clock', 'DECODERS',
+           'decode_compressed_image', 'decode_camera_info', 'encode_pointcloud2', 'encode_clock', 'encode_tf_message',
+           'DECODERS',
            'type_name', 'view_reader']
 
 
@@ -396,6 +397,18 @@ def encode_clock(t_ns: int) -> bytes:
     if t_ns < 0:
         raise CdrError(f'ROS time cannot be negative ({t_ns} ns)')
     return _CLOCK.pack(_CDR_LE, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+
+def encode_tf_message(transforms: list[tuple[int, int, str, str, tuple[float, ...], tuple[float, ...]]]) -> bytes:
+    """Little-endian CDR bytes of a ``tf2_msgs/TFMessage``: one ``TransformStamped`` per
+    ``(sec, nanosec, frame_id, child_frame_id, (x, y, z) m, quaternion (x, y, z, w))``."""
+    body = bytearray(struct.pack('<I', len(transforms)))
+    for sec, nanosec, frame_id, child_frame_id, xyz, q in transforms:
+        body += b'\x00' * (-len(body) % 4) + struct.pack('<iI', int(sec), int(nanosec))
+        body += _string(frame_id, len(body))
+        body += _string(child_frame_id, len(body))
+        body += b'\x00' * (-len(body) % 8) + struct.pack('<7d', *xyz, *q)
+    return _CDR_LE + b'\x00\x00' + bytes(body)
 
 
 @functools.lru_cache(maxsize=64)

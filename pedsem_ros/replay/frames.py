@@ -8,8 +8,8 @@ tracks and maps in ``map``: to show them together Foxglove and RViz need
 * ``map -> odom``: the global frame node's ``T_map_odom`` each time the one it used changes;
 * ``base_link -> <sensor>`` on ``/tf_static``: the detector's sensor poses (``laser_pose``, ...).
 
-Messages are built with rosbags' ROS 2 typestore (``tf2_msgs/msg/TFMessage``, which need not be
-installed for rclpy) and returned as CDR bytes for the recorder. Frame names lose a leading
+Messages are CDR bytes of ``tf2_msgs/msg/TFMessage`` (which need not be installed for rclpy),
+written directly (:mod:`pedsem_ros.conversions.cdr`) and recorded with rosbags, which knows the type. Frame names lose a leading
 slash (a ROS 1 bag's ``/odom`` is ``odom``).
 """
 from __future__ import annotations
@@ -18,14 +18,13 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
 
+from ..conversions.cdr import encode_tf_message
 from ..core.geometry import Pose2D, rpy_to_quaternion, yaw_to_quaternion
 
 __all__ = ['TF_TYPE', 'Transform', 'tf_message', 'odometry_transform', 'map_odom_transform', 'sensor_transforms']
 
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
-_STORE = get_typestore(Stores.ROS2_JAZZY)
 #: ``(stamp ns, parent, child, (x, y, z) m, quaternion (x, y, z, w))``
 Transform = tuple[int, str, str, Sequence[float], Sequence[float]]
 
@@ -35,20 +34,11 @@ def _frame(name: str) -> str:
 
 
 def tf_message(transforms: Iterable[Transform]) -> bytes:
-    """CDR bytes of a ``tf2_msgs/msg/TFMessage`` holding ``transforms``."""
-    types = _STORE.types
-    stamped = []
-    for stamp_ns, parent, child, xyz, q in transforms:
-        header = types['std_msgs/msg/Header'](
-            stamp=types['builtin_interfaces/msg/Time'](sec=int(stamp_ns // 1_000_000_000),
-                                                       nanosec=int(stamp_ns % 1_000_000_000)),
-            frame_id=_frame(parent))
-        transform = types['geometry_msgs/msg/Transform'](
-            translation=types['geometry_msgs/msg/Vector3'](x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
-            rotation=types['geometry_msgs/msg/Quaternion'](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
-        stamped.append(types['geometry_msgs/msg/TransformStamped'](header=header, child_frame_id=_frame(child),
-                                                                   transform=transform))
-    return bytes(_STORE.serialize_cdr(types[TF_TYPE](transforms=stamped), TF_TYPE))
+    """CDR bytes of a ``tf2_msgs/msg/TFMessage`` holding ``transforms``
+    (:func:`~pedsem_ros.conversions.cdr.encode_tf_message`; ``bench/bench_message_codecs.py``)."""
+    return encode_tf_message([(int(t_ns // 1_000_000_000), int(t_ns % 1_000_000_000), _frame(parent), _frame(child),
+                               tuple(float(v) for v in xyz), tuple(float(v) for v in q))
+                              for t_ns, parent, child, xyz, q in transforms])
 
 
 def odometry_transform(msg: Any) -> Transform:

@@ -29,18 +29,18 @@ from typing import Any
 import numpy as np
 import rclpy
 import rclpy.logging
+from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import PointCloud2
 
 from .. import topics
 from ..bag import BagError, BagReader, message_class
-from ..conversions.cdr import CdrError, type_name, view_reader
+from ..conversions.cdr import CdrError, CdrUnsupported, decode_odometry, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
 from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode, latched_map
 from ..nodes.param_file import ParamFileError, check_params_file
@@ -83,8 +83,6 @@ HELPER_MAX_LAG = 5.0
 # What the player and the helper may have in flight must fit every subscription's history
 # (``reliable_inputs``), with room for a node that publishes several messages in one callback.
 assert HELPER_LEAD + PLAY_BATCH <= REPLAY_INPUT_DEPTH // 2
-#: Odometry stored as CDR, decoded for the output bag's /tf (rosbags objects, not rclpy ones).
-_ODOMETRY_STORE = get_typestore(Stores.ROS2_JAZZY)
 #: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
 _read_cloud = view_reader(PointCloud2, deserialize_message)
 
@@ -536,8 +534,10 @@ class ReplaySession:
         msg = message.msg
         if isinstance(msg, bytes):
             try:
-                msg = _ODOMETRY_STORE.deserialize_cdr(msg, 'nav_msgs/msg/Odometry')
-            except Exception:  # noqa: BLE001 - undecodable bytes: the tracker counts them as rejected
+                msg = decode_odometry(msg)
+            except CdrUnsupported:   # another encapsulation: rclpy reads it
+                msg = deserialize_message(msg, Odometry)
+            except CdrError:         # undecodable bytes: the tracker counts them as rejected
                 return
         self._recorder.record_raw('/tf', TF_TYPE, tf_message([odometry_transform(msg)]), message.t_ns)
 
