@@ -88,8 +88,10 @@ def run_live(params_file: Path | None = None, node_names: Sequence[str] | None =
                    **parameters.get('activity_learner_node', {})}
         if learner.get('road_map_yaml') and not Path(learner['road_map_yaml']).expanduser().is_file():
             parameters.setdefault('activity_learner_node', {})['road_map_yaml'] = ''   # a grid fitted to the tracks
+        store = (parameters.get('aggregator_node', {}).get('store_path')
+                 or effective_parameters(arguments, 'aggregator_node').get('store_path') or 'STORE')
         say(f'pedsem live: no road prior ({problem}): collecting tracks and activity layers only; '
-            'the semantic layers need a prior (pedsem map DATA_DIR/completed_tracks.sqlite --prior DIR later)')
+            f'the semantic layers need a prior (later: pedsem map {store} --prior DIR --out MAP)')
     classes = [node_class(n) for n in names]
     args = ['pedsem']
     if params_file is not None:   # the files of ros_args follow in it
