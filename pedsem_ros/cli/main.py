@@ -1,13 +1,15 @@
 """The ``pedsem`` command: replay bags into a semantic map, run live, simulate, inspect bags.
 
     pedsem replay BAG [BAG ...] --out DIR     the whole node graph on recorded data (sim time)
+    pedsem map STORE_OR_BAG ... --prior DIR --out DIR   map the stored tracks of many drives
     pedsem live --params config/golf_cart.yaml every node in one process, on the vehicle
+    pedsem node NAME [--ros-args ...]         one node (NAME --help: its parameters)
     pedsem simulate sensors|tracks ...        make simulator datasets (see docs/simulator.md)
     pedsem bag info BAG                       topics, types, counts and span of a bag
     pedsem prior from-osm|from-mask|from-geojson|check ...   road priors (docs/semantics.md)
     pedsem demo --out DIR                     what `make demo` runs
 
-Errors in the input (a missing road prior, a corrupt bag, a topic of the wrong type) end with
+Errors in the input (half a road prior, a corrupt bag, a topic of the wrong type) end with
 one clear line on stderr and a non-zero exit status, never a traceback.
 """
 from __future__ import annotations
@@ -28,12 +30,14 @@ def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('bags', nargs='+', type=Path, help='rosbag2 directories/files or ROS 1 .bag files')
     p.add_argument('--out', required=True, type=Path, help='output directory (replaced atomically)')
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
-                   help='bag topic -> graph topic (repeatable), e.g. /velodyne/scan:=scan')
+                   help='bag topic -> graph topic (repeatable), e.g. /velodyne/scan:=scan; as ros2 bag play '
+                        '--remap: bag topics only, and the source must be in a bag')
     p.add_argument('--remap-file', type=Path, help='YAML mapping of bag topic to graph topic')
     p.add_argument('--mode', choices=('auto', 'sensors', 'tracks'), default='auto',
                    help='what the bags hold (default: decided from their topics)')
     p.add_argument('--params', type=Path, help='ROS parameter file for the nodes (e.g. config/golf_cart.yaml)')
-    p.add_argument('--road-map', type=Path, help='road prior map_server YAML (default: prior/ beside the bag)')
+    p.add_argument('--road-map', type=Path, help='road prior map_server YAML (default: prior/ beside the bag; '
+                                                 'without a prior: tracks and activity layers only)')
     p.add_argument('--road-links', type=Path, help='road links YAML (default: prior/ beside the bag)')
     p.add_argument('--ground-truth', type=Path, help='simulator ground_truth/ folder (default: beside the bag)')
     p.add_argument('--no-record', action='store_true', help='do not write the output bag')
@@ -102,21 +106,25 @@ def _rejected_summary(report: dict, top: int = 3) -> str:
 
 
 def _add_live(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser('live', help='run every node in one process (on the vehicle)')
+    p = subparsers.add_parser('live', help='run every node in one process (on the vehicle)',
+                              description='Run the node graph in one process. Everything after --ros-args goes '
+                                          'to rcl (--params-file, -p, -r), as with ros2 run.')
     p.add_argument('--params', type=Path, help='ROS parameter file with a section per node')
+    p.add_argument('--data-dir', type=Path, default=None,
+                   help='where relative file parameters (store, road prior, saved maps) and the ROS log are '
+                        '(default: $XDG_DATA_HOME/pedsem or ~/.local/share/pedsem)')
     p.add_argument('--nodes', nargs='+', help='run only these nodes (default: all six)')
     p.add_argument('--threads', type=int, default=None,
                    help='executor threads (default: one, a single-threaded executor; with more, rclpy\'s '
                         'multi-threaded executor loses messages at the sensors\' rates)')
-    p.add_argument('ros_args', nargs=argparse.REMAINDER, help='further arguments after --ros-args')
-    p.set_defaults(func=_run_live)
+    p.set_defaults(func=_run_live, ros_args=[])
 
 
 def _run_live(args: argparse.Namespace) -> int:
     from ..live import LiveError, run_live
     try:
         return run_live(params_file=args.params, node_names=args.nodes, threads=args.threads,
-                        ros_args=args.ros_args)
+                        ros_args=args.ros_args, data_dir=args.data_dir)
     except LiveError as err:
         print(f'pedsem live: error: {err}', file=sys.stderr)
         return EXIT_ERROR
@@ -168,6 +176,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_live(subparsers)
     _add_bag(subparsers)
     _add_demo(subparsers)
+    from .map import add_subcommand as add_map
+    add_map(subparsers)
+    from .node import add_subcommand as add_node
+    add_node(subparsers)
     from ..sim.cli import add_subcommands
     add_subcommands(subparsers)
     from . import prior
@@ -186,7 +198,16 @@ def _default_ament_prefix() -> None:
 def main(argv: list[str] | None = None) -> int:
     _default_ament_prefix()
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if '--ros-args' in argv:   # rcl's arguments, as ros2 run passes them: only commands that run nodes take them
+        at = argv.index('--ros-args')
+        argv, ros_args = argv[:at], argv[at:]
     args = parser.parse_args(argv)
+    if ros_args:
+        if not hasattr(args, 'ros_args'):
+            parser.error(f'{args.command or "pedsem"} takes no --ros-args (pedsem live and pedsem node do)')
+        args.ros_args = ros_args
     if getattr(args, 'func', None) is None:
         parser.print_help()
         return EXIT_USAGE

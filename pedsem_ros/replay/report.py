@@ -142,7 +142,8 @@ def build_report(session: Any, result: dict[str, Any], nodes: list, mode: str, f
         'pedsem_ros': __version__,
         'mode': mode,
         'bags': [str(p.path) for p in session.plans],
-        'road_map': str(files['road_map']), 'road_links': str(files['road_links']),
+        'road_map': str(files['road_map']) if files['road_map'] else None,
+        'road_links': str(files['road_links']) if files['road_links'] else None,
         'simulated_seconds': sim_seconds,
         'messages_replayed': sum(p.message_count for p in session.plans),
         'timings': dict(session.timings),
@@ -170,8 +171,10 @@ def _quality(session: Any, result: dict[str, Any], mode: str, files: dict[str, P
     from ..evaluation.semantic_metrics import evaluate_against_dataset
     mapper = result['mapper']
     dataset_root = Path(files['ground_truth']).parent
-    quality: dict[str, Any] = {
-        'semantic': evaluate_against_dataset(mapper.result, mapper.road, dataset_root, fragment_cells=FRAGMENT_CELLS)}
+    quality: dict[str, Any] = {}
+    if mapper is not None:   # None: no road prior, so no semantic layers to score
+        quality['semantic'] = evaluate_against_dataset(mapper.result, mapper.road, dataset_root,
+                                                       fragment_cells=FRAGMENT_CELLS)
     if mode == 'sensors':
         recorded = _recorded(work, {'/' + topics.DETECTIONS, '/' + topics.TRACKED_MAP, '/' + topics.COMPLETED_TRACKS})
         truth = session.read_ground_truth_frames()
@@ -213,7 +216,8 @@ def write_report(report: dict[str, Any], work: Path) -> None:
         f"played at {_fmt(report['replay_rate_x_real_time'], 1)}x real time; total {report['timings'].get('total_s', 0):.1f} s",
         f"- tracks: {c['tracks_total']} ({c['moving']} moving, {c['static']} static, {c['noisy']} noisy); "
         f"clusters A/B: {c['cluster_a']}/{c['cluster_b']}; {c['tuples']} tuples",
-        f"- entrance/exit objects: {c['entrance_exit_objects']}",
+        (f"- entrance/exit objects: {c['entrance_exit_objects']}" if report.get('road_map')
+         else '- semantic layers: none (no road prior)'),
         f"- timings: playing the bags {report['timings'].get('play_s', 0):.1f} s, learning and mapping "
         f"{report['timings'].get('learn_and_map_s', 0):.1f} s",
     ]
@@ -224,8 +228,9 @@ def write_report(report: dict[str, Any], work: Path) -> None:
     quality = report.get('quality')
     if quality:
         lines += ['', '## Quality against the ground truth', '']
-        sem = quality['semantic']['unfiltered']['all']
-        lines += ['| layer | precision | recall | IoU |', '|---|---|---|---|']
+        sem = quality.get('semantic', {}).get('unfiltered', {}).get('all', {})
+        if sem:
+            lines += ['| layer | precision | recall | IoU |', '|---|---|---|---|']
         for name in ('path', 'entrance_exit', 'crossing', 'sidewalk'):
             if name in sem:
                 m = sem[name]
@@ -234,7 +239,7 @@ def write_report(report: dict[str, Any], work: Path) -> None:
         if ee:
             lines += ['', f"Entrance/exit objects within 3 m: {ee['matched']} of {ee['true']} true points found, "
                           f"{ee['predicted']} predicted, mean error {_fmt(ee['mean_error_m'], 2)} m."]
-        filtered = quality['semantic'].get('fragments_removed', {}).get('all', {})
+        filtered = quality.get('semantic', {}).get('fragments_removed', {}).get('all', {})
         if 'crossing' in filtered:
             lines.append(f"Crossing accuracy (share of labelled cells truly crossing): "
                          f"{_fmt(sem['crossing']['precision'])}, {_fmt(filtered['crossing']['precision'])} after "
