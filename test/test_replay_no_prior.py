@@ -114,6 +114,25 @@ def test_half_a_prior_is_a_clear_error(small_dataset, tmp_path, capsys):
     assert not out.exists() and not out.with_name('out.failed').exists()
 
 
+def test_an_unusable_prior_is_refused_before_anything_plays(small_dataset, tmp_path, capsys):
+    """The checks of `pedsem prior check` run first: a links file with no link, or links that are
+    not on this map's roads, is one line, and nothing is played or written."""
+    bare = tmp_path / 'bare'
+    shutil.copytree(small_dataset / 'bag', bare / 'bag')
+    empty = tmp_path / 'empty_links.yaml'
+    empty.write_text('frame_id: map\nlinks: []\n')
+    elsewhere = tmp_path / 'elsewhere.yaml'
+    elsewhere.write_text('frame_id: map\nlinks:\n  - {id: far, width: 7.0, points: [[5000.0, 5000.0], [5100.0, 5000.0]]}\n')
+    for links in (empty, elsewhere):
+        out = tmp_path / f'out_{links.stem}'
+        status = pedsem(['replay', str(bare / 'bag'), '--out', str(out), '--quiet',
+                         '--road-map', str(small_dataset / 'prior' / 'road_map.yaml'), '--road-links', str(links)])
+        err = capsys.readouterr().err
+        assert status == 1 and 'Traceback' not in err and 'the road prior is unusable' in err, err
+        assert len(err.strip().splitlines()) == 1
+        assert not out.exists() and not out.with_name(out.name + '.failed').exists()
+
+
 # ---------------------------------------------------------------- a user's ROS 1 bag
 def _to_ros1(value, store, frame_ids: dict[str, str], seq: int):
     """A rosbags ROS 2 message as the ROS 1 typestore's class: same fields, plus Header.seq."""

@@ -199,6 +199,14 @@ class ReplaySession:
         self.has_prior = road_map is not None
         if not self.has_prior:
             self.warnings.append(NO_PRIOR_WARNING)
+        else:   # the checks of `pedsem prior check`, before anything plays
+            from ..semantics.prior_check import check_prior
+            checked = check_prior(road_map, road_links)
+            if not checked.usable:
+                raise ReplayInputError(f'the road prior is unusable: {checked.problems[0]}'
+                                       + (f' (and {len(checked.problems) - 1} more problems: pedsem prior check)'
+                                          if len(checked.problems) > 1 else ''))
+            self.warnings.extend(f'road prior: {warning}' for warning in checked.warnings)
         ground_truth = o.ground_truth or found.get('ground_truth')
         return {'road_map': Path(road_map) if road_map else None, 'road_links': Path(road_links) if road_links else None,
                 'ground_truth': Path(ground_truth) if ground_truth else None}
