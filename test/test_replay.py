@@ -280,9 +280,13 @@ def test_a_previous_output_and_an_empty_directory_are_replaced(small_dataset, tm
     assert pedsem(['replay', str(small_dataset / 'bag'), '--out', str(out), '--quiet']) == 0
     assert (out / '.pedsem-output').is_file() and json.loads((out / 'report.json').read_text())['status'] == 'complete'
     first = (out / 'path.pgm').read_bytes()
+    mine = tmp_path / 'out.old'          # a user's folder with the name of the usual backup
+    mine.mkdir()
+    (mine / 'notes.txt').write_text('mine')
     assert pedsem(['replay', str(small_dataset / 'bag'), '--out', str(out), '--quiet']) == 0   # ours: replaced
     assert (out / 'path.pgm').read_bytes() == first
-    assert sorted(p.name for p in tmp_path.iterdir()) == ['out']
+    assert (mine / 'notes.txt').read_text() == 'mine'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['out', 'out.old']
 
 
 def test_corrupt_bag_is_a_clear_error(small_dataset, tmp_path, capsys):
@@ -398,30 +402,31 @@ def test_undecodable_message_in_a_sound_bag_is_counted_and_skipped(small_dataset
 
 
 def test_a_run_that_fails_after_playing_keeps_what_it_collected(small_dataset, tmp_path):
-    """Road links that give the mapper nothing to work with: the run fails after the whole
-    replay and the learning; the recorded bag and a report marked failed are kept."""
-    from pedsem_ros.replay.session import ReplayOptions, ReplaySession, ReplayStall
-    links = tmp_path / 'no_links.yaml'
-    links.write_text('frame_id: map\nlinks: []\n')
+    """A classifier for which no track moves (a median speed of 10 m/s at least): the run fails
+    after the whole replay, at the learning; the recorded bag and a report marked failed are kept."""
+    from pedsem_ros.replay.session import ReplayInputError, ReplayOptions, ReplaySession
+    params = tmp_path / 'nobody_moves.yaml'
+    params.write_text('activity_learner_node:\n  ros__parameters:\n    moving_min_median_speed: 10.0\n')
     out = tmp_path / 'out'
-    session = ReplaySession(ReplayOptions(bags=[small_dataset / 'bag'], out=out, road_links=links,
+    session = ReplaySession(ReplayOptions(bags=[small_dataset / 'bag'], out=out, params_file=params,
                                           stall_timeout=3.0, progress=False), log=lambda text: None)
-    with pytest.raises(ReplayStall):
+    with pytest.raises(ReplayInputError, match='no moving pedestrian tracks'):
         session.run()
     assert not out.exists() and not out.with_name('out.partial').exists()
     report = _failed_report(out)
-    assert report['phase'] == 'learn_and_map' and report['error'].startswith('ReplayStall')
+    assert report['phase'] == 'learn_and_map' and report['error'].startswith('ReplayInputError')
     assert report['simulated_seconds_replayed'] > 800.0            # the 15 minutes were replayed
     assert 'bag/metadata.yaml' in report['outputs']
     with BagReader(out.with_name('out.failed') / 'bag') as bag:    # closed, and readable
-        assert sum(1 for _ in bag.messages()) > 0
+        assert sum(1 for _ in bag.messages()) >= 0   # (the learner published nothing)
+    with TrackStore(out.with_name('out.failed') / 'tracks.sqlite3') as store:   # closed cleanly
+        assert store.integrity_ok()
     # a second failure replaces the first failed output (it is ours), and refuses nothing else
-    with pytest.raises(ReplayStall):
+    with pytest.raises(ReplayInputError):
         ReplaySession(session.options, log=lambda text: None).run()
     assert _failed_report(out)['phase'] == 'learn_and_map'
 
 
-@pytest.mark.skipif(not (DEMO / 'bag' / 'metadata.yaml').exists(), reason='bundled demo bag missing')
 def _first_minute(root: Path, leave_out: tuple[str, ...] = ()) -> Path:
     """The bundled drive's first 60 s (without the camera and the topics ``leave_out``) with its
     prior beside it, as a dataset in ``root``."""
@@ -440,6 +445,7 @@ def _first_minute(root: Path, leave_out: tuple[str, ...] = ()) -> Path:
     return root
 
 
+@pytest.mark.skipif(not (DEMO / 'bag' / 'metadata.yaml').exists(), reason='bundled demo bag missing')
 def test_a_rerun_under_a_competing_cpu_load_gives_byte_identical_outputs(tmp_path):
     """Replay takes no decision from wall time: with both cores kept busy by other processes the
     same drive gives the same layers, activity grids, tracks and counts, byte for byte."""
@@ -465,6 +471,7 @@ def test_a_rerun_under_a_competing_cpu_load_gives_byte_identical_outputs(tmp_pat
         assert np.array_equal(x.t, y.t) and np.array_equal(x.xy, y.xy)
 
 
+@pytest.mark.skipif(not (DEMO / 'bag' / 'metadata.yaml').exists(), reason='bundled demo bag missing')
 def test_a_sensor_bag_without_localisation_maps_in_the_odometry_frame(tmp_path, capfd):
     """No localization/pose in the bag: the odometry frame becomes the map frame, automatically
     and said so in the final line and the report; the tracks still come through."""

@@ -166,6 +166,9 @@ def test_bag_through_detector_tracker_global_frame_aggregator(ros, bag_messages,
     helper.create_subscription(PointCloud2, topics.COMPLETED_TRACKS, completed, TRACKS_QOS)
     assert ros.spin_until(lambda: pub_scan.get_subscription_count() > 0 and pub_odom.get_subscription_count() > 1
                           and pub_loc.get_subscription_count() > 0)
+    # the first scan is repeated until it comes through: the engine's helper must be up first, or
+    # the repeats pile up in it while it starts (and are dropped as engine_busy)
+    assert detector.wait_for_engine(timeout=60.0)
     stream, gt_map, vehicle = bag_messages
     first = {topics.ODOM: True, topics.SCAN: True}
     odom_sent, odom_unconfirmed = 0.0, 0

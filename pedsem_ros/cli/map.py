@@ -42,7 +42,8 @@ def _prior_files(prior: Path) -> tuple[Path, Path]:
 def run(args: argparse.Namespace) -> int:
     from ..replay.collection import collect_tracks
     from ..replay.inputs import ReplayInputError
-    from ..replay.session import ReplayOptions, ReplaySession, ReplayStall, check_replaceable
+    from ..replay.output_dir import check_replaceable
+    from ..replay.session import ReplayOptions, ReplaySession, ReplayStall
     from ..sim.track_level import write_completed_tracks_bag
     try:
         road_map, road_links = _prior_files(args.prior)

@@ -48,19 +48,17 @@ from .clock import SharedSimClock
 from .engine import OrderedBatch, Quiescence, ReplayStall
 from .frames import TF_TYPE, map_odom_transform, odometry_transform, sensor_transforms, tf_message
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
+from .output_dir import MARKER_TEXT, OUTPUT_MARKER, check_replaceable, move_into_place
 from .player import BagPlayerNode
 from .recorder import RecorderNode
 from .report import ground_truth_frame
 
 __all__ = ['ReplayOptions', 'ReplaySession', 'ReplayInputError', 'ReplayStall', 'REPLAY_DOMAINS',
-           'OUTPUT_MARKER', 'check_replaceable']
+           'OUTPUT_MARKER']
 
 #: DDS domain ids a replay picks from by default (the highest ones Fast DDS allows on one host).
 REPLAY_DOMAINS = range(201, 233)
 
-#: The file that marks a directory as a pedsem replay output, which a later replay may replace.
-OUTPUT_MARKER = '.pedsem-output'
-MARKER_TEXT = 'written by pedsem replay: a later replay with the same --out may replace this directory\n'
 #: Said (final line, report) when there is no road prior: what was made, and how to get the rest.
 NO_PRIOR_WARNING = ('no road prior: tracks and activity layers only; the semantic layers need a prior '
                     '(--road-map and --road-links, or later: pedsem map OUT --prior DIR --out MAP)')
@@ -383,7 +381,7 @@ class ReplaySession:
             for node in everyone or nodes:
                 node.destroy_node()
             rclpy.try_shutdown(context=context)
-        _move_into_place(work, out)
+        move_into_place(work, out)
         self.phase = 'done'
         return report
 
@@ -671,32 +669,6 @@ class ReplaySession:
         return report
 
 
-def check_replaceable(path: Path) -> None:
-    """Refuse a path that a replay would replace but that is not a pedsem output: an existing
-    file, or a directory that is neither empty nor marked with :data:`OUTPUT_MARKER`."""
-    if not path.exists() and not path.is_symlink():
-        return
-    if not path.is_dir() or path.is_symlink():
-        raise ReplayInputError(f'{path} exists and is not a directory: give --out a new directory')
-    if (path / OUTPUT_MARKER).is_file() or not any(path.iterdir()):
-        return
-    raise ReplayInputError(f'{path} exists and is not a pedsem output (no {OUTPUT_MARKER} in it): give --out a '
-                           'new or empty directory, or a previous output to replace; nothing was changed')
-
-
 def _latched_topics(nodes: Iterable[PedsemNode]) -> set[str]:
     """Topics with a depth-1 transient-local publisher: latest-wins maps, excluded from pacing."""
     return {pub.topic_name for node in nodes for pub in node.publishers if latched_map(pub.qos_profile)}
-
-
-def _move_into_place(work: Path, out: Path) -> None:
-    """Replace ``out`` by the finished ``work`` directory, never leaving a half-written ``out``."""
-    if out.exists():
-        old = out.with_name(out.name + '.old')
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(out, old)
-        os.replace(work, out)
-        shutil.rmtree(old)
-    else:
-        os.replace(work, out)
