@@ -417,8 +417,9 @@ def test_a_run_that_fails_after_playing_keeps_what_it_collected(small_dataset, t
     assert report['phase'] == 'learn_and_map' and report['error'].startswith('ReplayInputError')
     assert report['simulated_seconds_replayed'] > 800.0            # the 15 minutes were replayed
     assert 'bag/metadata.yaml' in report['outputs']
-    with BagReader(out.with_name('out.failed') / 'bag') as bag:    # closed, and readable
-        assert sum(1 for _ in bag.messages()) >= 0   # (the learner published nothing)
+    assert (out.with_name('out.failed') / 'bag' / 'metadata.yaml').is_file()     # closed ...
+    with BagReader(out.with_name('out.failed') / 'bag') as bag:                  # ... and readable
+        list(bag.messages())
     with TrackStore(out.with_name('out.failed') / 'tracks.sqlite3') as store:   # closed cleanly
         assert store.integrity_ok()
     # a second failure replaces the first failed output (it is ours), and refuses nothing else
