@@ -202,8 +202,9 @@ def test_a_ros1_scan_and_odom_bag_without_prior_or_localisation_gives_tracks_and
     perception = report['perception']
     assert perception['detection_messages'] == counts['/scan']     # no scan rejected (frame names)
     assert perception['completed_tracks_stored'] == report['counts']['tracks_total'] >= 10
-    # The low laser sees legs only: most of the 150 s drive's tracks are short (noisy); 3 are moving.
-    assert report['counts']['moving'] >= 2
+    # The low laser sees legs only: most of the 150 s drive's tracks are short (noisy); with the
+    # detector's scores calibrated on real scans (best F1 at 0.5) one or two are moving.
+    assert report['counts']['moving'] >= 1
     assert 'wrong_frame' not in json.dumps(report.get('rejected_inputs', {}))
     with TrackStore(out / 'tracks.sqlite3') as store:
         assert store.integrity_ok() and len(store) == report['counts']['tracks_total']
