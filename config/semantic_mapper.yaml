@@ -26,6 +26,8 @@ semantic_mapper_node:
     # ---- pedestrian intensity (paper IV-A.1)
     # l: side of the local window of the intensity, cells [1 .. 1001]
     intensity_window: 21
+    # local window: 'across' (l cells across the cell's walking direction) or 'square' (the paper's l x l)
+    intensity_local: 'across'
     # N_exp: expected distinct-track count on a path cell; <= 0: from the map's counts (docs/semantics.md) [0.0 .. 10000.0]
     expected_count: 3.0
     # ---- path MRF (paper IV-A.2)

@@ -8,7 +8,7 @@ from pedsem_ros.core.grid import GridGeometry, GridMap
 from pedsem_ros.evaluation.semantic_metrics import layer_metrics
 from pedsem_ros.semantics.exposure import ExposureError, exposure_normalised_count, sensor_exposure
 from pedsem_ros.semantics.road_prior import build_road_prior
-from pedsem_ros.semantics.semantic_map import SemanticInputError, SemanticMapper
+from pedsem_ros.semantics.semantic_map import SemanticConfig, SemanticInputError, SemanticMapper
 from pedsem_ros.semantics.synthetic import junction_scene
 
 
@@ -133,10 +133,16 @@ def test_a_rarely_seen_way_is_kept_and_unseen_cells_are_unknown(junction):
     tracks) and a strip was never seen: with the exposure the right half's path recall comes most
     of the way back to what full observation gives (the scaling is capped at N_exp = 3 here,
     under the true 4), and the strip is unknown (NaN) in every layer, as are the right
-    half's cells without a track (a quarter of the reference is under T_ref / N_exp)."""
+    half's cells without a track (a quarter of the reference is under T_ref / N_exp).
+
+    With the paper's square local window: with the default window across the flow every band
+    core of this synthetic scene has ``I_local = 1``, the exposure-scaled counts saturate
+    ``I_global``, and EM splits that spike off as the path class (recall 0.60; see
+    docs/semantics.md, "Pedestrian intensity")."""
     scene, prior = junction
     geometry = scene.geometry
-    full = SemanticMapper().run(scene.activity, prior)
+    mapper = SemanticMapper(SemanticConfig(intensity_local='square'))
+    full = mapper.run(scene.activity, prior)
     right = np.zeros(geometry.shape, dtype=bool)
     right[:, geometry.width // 2:] = True
     unseen = np.zeros(geometry.shape, dtype=bool)
@@ -147,8 +153,8 @@ def test_a_rarely_seen_way_is_kept_and_unseen_cells_are_unknown(junction):
     layers['track_count'] = np.where(right, np.floor(0.25 * np.nan_to_num(layers['track_count'])),
                                      layers['track_count']).astype(np.float32)
     sparse = GridMap(geometry, layers)
-    without = SemanticMapper().run(sparse, prior)
-    with_exposure = SemanticMapper().run(sparse, prior, exposure)
+    without = mapper.run(sparse, prior)
+    with_exposure = mapper.run(sparse, prior, exposure)
     truth = scene.truth['path'] & right & ~unseen
     recall = {name: layer_metrics(result.grid['path'], truth, mask=right).recall
               for name, result in (('full', full), ('without', without), ('with', with_exposure))}

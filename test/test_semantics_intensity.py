@@ -79,3 +79,67 @@ def test_expected_count_separates_stray_cells_from_walked_ways():
     # Nothing to separate: no value.
     assert expected_count_from_counts(np.ones((10, 10))) is None
     assert expected_count_from_counts(np.zeros((10, 10))) is None
+
+
+def _sidewalk_and_crossing() -> tuple[np.ndarray, np.ndarray]:
+    """A busy band along x (rows 10-12, 100 tracks, heading 0) with spill rows 9 and 13 (5 tracks,
+    heading 0), and a quiet crossing leaving it along y (cols 30-32, rows 13-30, 5 tracks, heading pi/2)."""
+    count = np.zeros((40, 60))
+    direction = np.full(count.shape, np.nan)
+    count[10:13, :] = 100.0
+    direction[10:13, :] = 0.0
+    count[[9, 13], :] = 5.0
+    direction[[9, 13], :] = 0.0
+    count[13:31, 30:33] = 5.0
+    direction[13:31, 30:33] = 0.5 * np.pi
+    return count, direction
+
+
+def test_cross_section_keeps_a_quiet_way_that_branches_off_and_suppresses_spill():
+    from pedsem_ros.semantics.intensity import cross_section_local_factor
+    count, direction = _sidewalk_and_crossing()
+    across = cross_section_local_factor(count, direction, 21)
+    square = local_factor(count, 21)
+    # The crossing next to the band: the square window divides it by the band, the segment across
+    # the crossing (along x) sees only crossing cells.
+    assert square[15, 31] == pytest.approx(0.05)
+    assert across[15:31, 30:33] == pytest.approx(np.ones((16, 3)))
+    # Spill beside the band (heading along x): the segment along y reaches the band.
+    assert across[9, 5] == pytest.approx(0.05)
+    assert across[13, 5] == pytest.approx(0.05)
+    assert across[11, 5] == 1.0
+    # Empty cells stay 0.
+    assert across[35, 5] == 0.0
+
+
+def test_cross_section_falls_back_to_the_square_window_without_a_direction():
+    from pedsem_ros.semantics.intensity import cross_section_local_factor
+    count, direction = _sidewalk_and_crossing()
+    unknown = np.full(count.shape, np.nan)
+    assert np.array_equal(cross_section_local_factor(count, unknown, 21), local_factor(count, 21))
+    with pytest.raises(ValueError, match='direction grid'):
+        cross_section_local_factor(count, unknown[:, :-1], 21)
+
+
+def test_cross_section_on_a_diagonal_band():
+    from pedsem_ros.semantics.intensity import cross_section_local_factor
+    rows, cols = np.indices((50, 50))
+    offset = rows - cols                       # the band runs along x = y (heading pi/4)
+    count = np.where(np.abs(offset) <= 1, 80.0, np.where(np.abs(offset) == 3, 4.0, 0.0))
+    direction = np.where(count > 0, 0.25 * np.pi, np.nan)
+    # a quiet way across the band's end region, heading -pi/4 (perpendicular to the band)
+    across = cross_section_local_factor(count, direction, 11)
+    inner = (np.abs(offset) == 3) & (rows > 10) & (rows < 40)
+    assert np.allclose(across[inner], 4.0 / 80.0)
+    core = (np.abs(offset) <= 1) & (rows > 10) & (rows < 40)
+    assert np.allclose(across[core], 1.0)
+    # the direction is axial: heading pi/4 + pi gives the same factor
+    assert np.allclose(cross_section_local_factor(count, direction + np.pi, 11), across)
+
+
+def test_pedestrian_intensity_with_a_direction_uses_the_cross_section():
+    from pedsem_ros.semantics.intensity import cross_section_local_factor
+    count, direction = _sidewalk_and_crossing()
+    got = pedestrian_intensity(count, 21, 3.0, direction)
+    want = cross_section_local_factor(count, direction, 21) * global_factor(count, 3.0)
+    assert np.allclose(got, want, atol=1e-6)

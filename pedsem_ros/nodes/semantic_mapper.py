@@ -85,6 +85,10 @@ def _path_params(value: Any) -> str | None:
     return None if value in ('em', 'fixed') else f"path_params must be 'em' or 'fixed', got {value!r}"
 
 
+def _intensity_local(value: Any) -> str | None:
+    return None if value in ('across', 'square') else f"intensity_local must be 'across' or 'square', got {value!r}"
+
+
 def _reference(value: Any) -> str | None:
     return None if value in ('link', 'boundary') else f"direction reference must be 'link' or 'boundary', got {value!r}"
 
@@ -97,6 +101,8 @@ _D = SemanticConfig()
 #: Parameters that configure the core, in the order of :class:`SemanticConfig`.
 _CORE_PARAMETERS = (
     Param('intensity_window', _D.intensity_window, 'l: side of the local window of the intensity, cells', min=1, max=1001),
+    Param('intensity_local', _D.intensity_local, "local window: 'across' (l cells across the cell's walking "
+          "direction) or 'square' (the paper's l x l)", validator=_intensity_local),
     Param('expected_count', _D.expected_count, 'N_exp: expected distinct-track count on a path cell; <= 0: from the map\'s counts', min=0.0, max=1e4),
     Param('path_params', _D.path_params, "path MRF class parameters: 'em' (EM on the observed cells) or 'fixed'",
           validator=_path_params),

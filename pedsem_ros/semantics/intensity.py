@@ -7,6 +7,19 @@
 * ``I_global = 1 / (1 + exp(-(N - N_exp))) - 1 / (1 + exp(N_exp))``: a logistic in ``N`` that
   rises fastest around ``N_exp``, the expected count on a path, shifted so that ``N = 0`` gives 0.
 
+**Local factor across the flow** (``direction`` given, the default of :class:`SemanticConfig`).
+The paper's square window compares a cell with the busiest cell anywhere within ``l/2``, so a
+way walked by few tracks next to a busy one (a crossing leaving a sidewalk, a footpath beside a
+road) is divided by the busy way's count and erased: on the simulated suite the walked cells the
+path missed had a median ``I_local`` of 0.02-0.07 while their ``I_global`` was 0.2-0.95. What
+the local factor should suppress is *spill*: the tracked positions scatter across the direction
+of walking (tracker noise, lateral wander), so the cells beside a busy band collect a few of its
+tracks, and those tracks run along the band. The segment of ``l`` cells through the cell,
+perpendicular to the cell's own learned walking direction, contains the band a spill cell
+borrows from but not a way that branches off at an angle (its cross-section runs along the busy
+way, not into it). So ``I_local = N / max(N on that segment)``; where the direction is unknown
+the square window is used. ``l`` keeps its meaning (the paper's window side).
+
 **Expected count from the data.** ``N_exp`` (the paper leaves it open) can be derived from the
 map itself (:func:`expected_count_from_counts`): the counts of the cells that any track crossed
 are, in log space, a mixture of stray cells (one or two tracks: jaywalkers, noisy tracks, the
@@ -33,7 +46,7 @@ from scipy.special import expit
 from pedsem_ros.activity.track_counts import polyline_counts
 from pedsem_ros.core.grid import GridGeometry
 
-__all__ = ['pedestrian_intensity', 'local_factor', 'global_factor', 'distinct_track_count',
+__all__ = ['pedestrian_intensity', 'local_factor', 'cross_section_local_factor', 'global_factor', 'distinct_track_count',
            'expected_count_from_counts']
 
 
@@ -53,22 +66,63 @@ def local_factor(count: np.ndarray, window_cells: int) -> np.ndarray:
     return np.divide(count, window_max, out=np.zeros_like(count), where=window_max > 0)
 
 
+def cross_section_local_factor(count: np.ndarray, direction: np.ndarray, window_cells: int) -> np.ndarray:
+    """``N / max(N across the cell's own flow)``: the window is the segment of ``l`` cells through
+    the cell perpendicular to its walking direction (module docstring, "Local factor across the
+    flow"); 0 where that segment is empty (cells beyond the map count 0).
+
+    Args:
+        count: distinct-track count per cell, ``(height, width)``, >= 0.
+        direction: walking direction per cell, rad in the grid frame (``x`` along columns, ``y``
+            along rows), axial; NaN where unknown: there the square ``l x l`` window is used.
+        window_cells: ``l``, the length of the segment, cells.
+    """
+    count = np.asarray(count, dtype=np.float64)
+    direction = np.asarray(direction, dtype=np.float64)
+    if direction.shape != count.shape:
+        raise ValueError(f'direction grid has shape {direction.shape}, the counts {count.shape}')
+    square = local_factor(count, window_cells)
+    half = _window_size(window_cells) // 2
+    height, width = count.shape
+    rows, cols = np.indices(count.shape)
+    known = np.isfinite(direction)
+    theta = np.where(known, direction, 0.0)
+    # Unit normal of the flow in (row, col): the direction is (d_col, d_row) = (cos, sin).
+    normal_row, normal_col = np.cos(theta), -np.sin(theta)
+    across_max = np.zeros_like(count)
+    for step in range(-half, half + 1):
+        r = rows + np.rint(step * normal_row).astype(np.int64)
+        c = cols + np.rint(step * normal_col).astype(np.int64)
+        inside = (r >= 0) & (r < height) & (c >= 0) & (c < width)
+        sample = np.zeros_like(count)
+        sample[inside] = count[r[inside], c[inside]]
+        np.maximum(across_max, sample, out=across_max)
+    across = np.divide(count, across_max, out=np.zeros_like(count), where=across_max > 0)
+    return np.where(known, across, square)
+
+
 def global_factor(count: np.ndarray, expected_count: float) -> np.ndarray:
     """Shifted logistic ``sigmoid(N - N_exp) - sigmoid(-N_exp)``, in [0, 1 - sigmoid(-N_exp))."""
     count = np.asarray(count, dtype=np.float64)
     return expit(count - expected_count) - expit(-expected_count)
 
 
-def pedestrian_intensity(count: np.ndarray, window_cells: int, expected_count: float) -> np.ndarray:
+def pedestrian_intensity(count: np.ndarray, window_cells: int, expected_count: float,
+                         direction: np.ndarray | None = None) -> np.ndarray:
     """Pedestrian intensity ``I_local * I_global`` of every cell (dimensionless, in [0, 1)).
 
     Args:
         count: distinct-track count ``N`` per cell, ``(height, width)``; NaN is read as 0.
         window_cells: ``l``, the side of the local normalisation window, cells.
         expected_count: ``N_exp``, the expected count on a path cell (tracks).
+        direction: walking direction per cell (rad, grid frame, NaN unknown); given, the local
+            window is the segment across the flow (:func:`cross_section_local_factor`), else the
+            paper's square window (:func:`local_factor`).
     """
     count = np.nan_to_num(np.asarray(count, dtype=np.float64), nan=0.0)
-    return (local_factor(count, window_cells) * global_factor(count, expected_count)).astype(np.float32)
+    local = local_factor(count, window_cells) if direction is None else \
+        cross_section_local_factor(count, direction, window_cells)
+    return (local * global_factor(count, expected_count)).astype(np.float32)
 
 
 def distinct_track_count(polylines: Iterable[np.ndarray], geometry: GridGeometry) -> np.ndarray:

@@ -74,6 +74,7 @@ class SemanticConfig:
 
     # pedestrian intensity
     intensity_window: int = 21
+    intensity_local: str = 'across'  # 'across' (segment across the flow) or 'square' (paper)
     expected_count: float = 3.0      # tracks; <= 0: from the map's counts (expected_count_from_counts)
     # path MRF
     path_params: str = 'em'          # 'em' or 'fixed'
@@ -122,6 +123,8 @@ class SemanticConfig:
         for name in ('ee_direction_reference', 'sw_direction_reference'):
             if getattr(self, name) not in ('link', 'boundary'):
                 raise ValueError(f"{name} must be 'link' or 'boundary', got {getattr(self, name)!r}")
+        if self.intensity_local not in ('across', 'square'):
+            raise ValueError(f"intensity_local must be 'across' or 'square', got {self.intensity_local!r}")
         if self.mrf_connectivity not in (4, 8):
             raise ValueError(f'mrf_connectivity must be 4 or 8, got {self.mrf_connectivity!r}')
 
@@ -231,7 +234,8 @@ class SemanticMapper:
             notes.append(f'exposure: reference {reference:.1f} s, {np.count_nonzero(~known)} of {known.size} cells '
                          'seen too briefly to judge (unknown)')
             observed = observed & known
-        intensity = pedestrian_intensity(count, cfg.intensity_window, expected)
+        direction = activity['direction_mean'] if cfg.intensity_local == 'across' else None
+        intensity = pedestrian_intensity(count, cfg.intensity_window, expected, direction)
         lap('intensity')
         model = self.path_model(intensity.astype(np.float64), observed, notes)
         unary0, unary1 = model.unaries(intensity.astype(np.float64))
