@@ -60,25 +60,51 @@ def test_distinct_track_count_counts_each_track_once_per_cell():
 
 
 def test_expected_count_separates_stray_cells_from_walked_ways():
+    from sklearn.mixture import GaussianMixture
+
     from pedsem_ros.semantics.intensity import expected_count_from_counts
-    from pedsem_ros.semantics.mrf import TwoClassGaussian
 
     rng = np.random.default_rng(7)
     stray = rng.choice([1.0, 1.0, 1.0, 2.0], size=3000)
     walked = np.round(np.exp(rng.normal(np.log(25.0), 0.6, 1500)))
     counts = np.concatenate([stray, walked, np.zeros(20000)]).reshape(-1, 100)
     n_exp = expected_count_from_counts(counts)
-    assert 2.0 < n_exp < 10.0
-    # It is the equal-posterior point of the mixture fitted to the log counts.
-    values = np.log(counts[counts >= 1])
-    model = TwoClassGaussian(min_std=np.log(2.0) / np.sqrt(12.0)).fit(values)
-    assert model.posterior(np.array([np.log(n_exp)]), model.weight_)[0] == pytest.approx(0.5, abs=0.01)
-    # Twice the collection (every walked count doubled) moves it with the walked ways, not past them.
+    assert 1.0 < n_exp < 10.0
+    # It is where the lowest component of the BIC-chosen mixture on the log counts has posterior 1/2.
+    values = np.log(counts[counts >= 1]).reshape(-1, 1)
+    floor = np.log(2.0) / np.sqrt(12.0)
+    fits = [GaussianMixture(k, reg_covar=floor ** 2, n_init=2, random_state=0).fit(values) for k in range(1, 6)]
+    model = min(fits, key=lambda m: m.bic(values))
+    lowest = int(np.argmin(model.means_.ravel()))
+    assert model.predict_proba(np.array([[np.log(n_exp)]]))[0, lowest] == pytest.approx(0.5, abs=0.01)
+    # Twice the collection (every walked count doubled) does not push it past the walked ways.
     doubled = np.concatenate([stray, 2.0 * walked, np.zeros(20000)]).reshape(-1, 100)
-    assert n_exp < expected_count_from_counts(doubled) < 20.0
+    assert expected_count_from_counts(doubled) < 10.0
     # Nothing to separate: no value.
     assert expected_count_from_counts(np.ones((10, 10))) is None
     assert expected_count_from_counts(np.zeros((10, 10))) is None
+
+
+def test_expected_count_stays_below_quiet_ways_beside_busy_ones():
+    """Stray cells, quiet ways (crossings, ~8 tracks, broad) and busy narrow sidewalks (~60 tracks):
+    a two-component fit splits busy from the rest and puts N_exp near 20, above the quiet ways
+    (what happened on the dense-grid and diagonal worlds); the BIC-chosen mixture separates the
+    strays from everything walked."""
+    from pedsem_ros.semantics.intensity import expected_count_from_counts
+    from pedsem_ros.semantics.mrf import TwoClassGaussian
+
+    rng = np.random.default_rng(3)
+    stray = rng.choice([1.0, 1.0, 1.0, 2.0], size=600)
+    quiet = np.maximum(1.0, np.round(np.exp(rng.normal(np.log(8.0), 0.7, 700))))
+    busy = np.round(np.exp(rng.normal(np.log(60.0), 0.3, 1000)))
+    counts = np.concatenate([stray, quiet, busy])
+    values = np.log(counts)
+    two = TwoClassGaussian(min_std=np.log(2.0) / np.sqrt(12.0)).fit(values)
+    assert np.exp(two.mean_[1]) > 40.0          # the two-component fit's upper class is the busy ways only
+    n_exp = expected_count_from_counts(counts.reshape(-1, 100))
+    assert 1.0 < n_exp < 4.0
+    # most quiet-way cells are above it, most stray cells below
+    assert np.mean(quiet > n_exp) > 0.9 and np.mean(stray < n_exp) > 0.7
 
 
 def _sidewalk_and_crossing() -> tuple[np.ndarray, np.ndarray]:

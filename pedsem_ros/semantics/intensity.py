@@ -20,14 +20,19 @@ borrows from but not a way that branches off at an angle (its cross-section runs
 way, not into it). So ``I_local = N / max(N on that segment)``; where the direction is unknown
 the square window is used. ``l`` keeps its meaning (the paper's window side).
 
-**Expected count from the data.** ``N_exp`` (the paper leaves it open) can be derived from the
-map itself (:func:`expected_count_from_counts`): the counts of the cells that any track crossed
-are, in log space, a mixture of stray cells (one or two tracks: jaywalkers, noisy tracks, the
-edges of walked bands) and walked ways (many tracks, over a wide range). A two-component
-Gaussian mixture is fitted by EM to ``log N`` (``N >= 1``) and ``N_exp`` is the count at which
-the two weighted components are equally probable: the count from which a cell is more likely on
-a walked way than stray. The standard deviations are floored at ``log(2) / sqrt(12)``, the
-quantisation of a log count at its finest step (1 to 2 tracks).
+**Expected count from the data** (``expected_count <= 0``). ``N_exp`` (the paper leaves it open) is derived
+from the map itself (:func:`expected_count_from_counts`): the counts of the cells that any
+track crossed are, in log space, a mixture of stray cells (one or two tracks: jaywalkers, noisy
+tracks, the edges of walked bands) and walked ways, which themselves spread over several modes
+(quiet crossings and footpaths at a few tracks, busy sidewalks at tens). A two-component fit
+fails where busy ways form a narrow mode of their own: its two classes become "busy" and
+"everything else" and the crossing point lands between them (on the suite's dense-grid world
+at 29.5 tracks, above every crossing). So a Gaussian mixture with 1-5 components is fitted to
+``log N`` (``N >= 1``), the component count chosen by BIC, and ``N_exp`` is the count, between
+the lowest component (the strays) and the next, at which the lowest component's posterior is
+one half: the count from which a cell is more likely walked than stray. The variances are
+regularised by ``(log(2) / sqrt(12))^2``, the quantisation of a log count at its finest step
+(1 to 2 tracks).
 
 ``N`` counts distinct tracks whose polyline passes through the cell (method notes): each track
 is rasterised once, so a slow or standing pedestrian does not inflate it. The activity learner
@@ -135,23 +140,32 @@ def distinct_track_count(polylines: Iterable[np.ndarray], geometry: GridGeometry
     return polyline_counts(polylines, geometry)
 
 
-def expected_count_from_counts(count: np.ndarray) -> float | None:
+def expected_count_from_counts(count: np.ndarray, max_components: int = 5, random_state: int = 0) -> float | None:
     """``N_exp`` (tracks) from the distinct-track counts of a map (module docstring).
 
-    ``None`` when the counts cannot support a two-component fit (fewer than 4 crossed cells, a
-    single distinct count, or no separate upper component).
+    A 1-D Gaussian mixture on ``log N`` (``N >= 1``) with 1 to ``max_components`` components, the
+    count chosen by BIC; ``N_exp`` is the count between the lowest component (stray cells) and the
+    next one where the lowest component's posterior is one half. ``None`` when the counts cannot
+    support a mixture (fewer than 4 crossed cells, a single distinct count, or BIC prefers one
+    component).
     """
-    from pedsem_ros.semantics.mrf import TwoClassGaussian
+    from sklearn.mixture import GaussianMixture
 
     count = np.nan_to_num(np.asarray(count, dtype=np.float64), nan=0.0)
-    values = np.log(count[count >= 1.0])
-    if values.size < 4 or np.ptp(values) <= 0.0:
+    values = np.log(count[count >= 1.0]).reshape(-1, 1)
+    if values.shape[0] < 4 or np.ptp(values) <= 0.0:
         return None
     floor = math.log(2.0) / math.sqrt(12.0)
-    model = TwoClassGaussian(min_std=floor).fit(values)
-    low, high = float(model.mean_[0]), float(model.mean_[1])
-    if high - low < floor:
+    best, best_bic = None, math.inf
+    for k in range(1, min(max_components, np.unique(values).size) + 1):
+        model = GaussianMixture(k, reg_covar=floor * floor, n_init=2, random_state=random_state).fit(values)
+        bic = model.bic(values)
+        if bic < best_bic:
+            best, best_bic = model, bic
+    if best is None or best.n_components < 2:
         return None
-    grid = np.linspace(low, high, 2001)
-    posterior = model.posterior(grid, prior=min(max(model.weight_, 1e-6), 1.0 - 1e-6))
-    return float(np.exp(grid[int(np.argmin(np.abs(posterior - 0.5)))]))
+    means = best.means_.ravel()
+    order = np.argsort(means)
+    grid = np.linspace(means[order[0]], means[order[1]], 2001).reshape(-1, 1)
+    stray = best.predict_proba(grid)[:, order[0]]
+    return float(np.exp(grid[int(np.argmin(np.abs(stray - 0.5))), 0]))

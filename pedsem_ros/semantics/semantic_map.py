@@ -223,7 +223,7 @@ class SemanticMapper:
             expected = derived if derived is not None else max(float(np.median(counts[counts >= 1.0])) if
                                                                np.any(counts >= 1.0) else 1.0, 1.0)
             notes.append(f'expected count N_exp {expected:.2f} tracks from the map\'s counts'
-                         + ('' if derived is not None else ' (median: no two-component fit)'))
+                         + ('' if derived is not None else ' (median: no mixture of strays and walked ways)'))
         count = activity['track_count']
         known = np.ones(geometry.shape, dtype=bool)
         if exposure is not None:
