@@ -140,14 +140,17 @@ def distinct_track_count(polylines: Iterable[np.ndarray], geometry: GridGeometry
     return polyline_counts(polylines, geometry)
 
 
-def expected_count_from_counts(count: np.ndarray, max_components: int = 5, random_state: int = 0) -> float | None:
+def expected_count_from_counts(count: np.ndarray, max_components: int = 5, random_state: int = 0,
+                               max_samples: int = 20_000) -> float | None:
     """``N_exp`` (tracks) from the distinct-track counts of a map (module docstring).
 
     A 1-D Gaussian mixture on ``log N`` (``N >= 1``) with 1 to ``max_components`` components, the
     count chosen by BIC; ``N_exp`` is the count between the lowest component (stray cells) and the
     next one where the lowest component's posterior is one half. ``None`` when the counts cannot
     support a mixture (fewer than 4 crossed cells, a single distinct count, or BIC prefers one
-    component).
+    component). Above ``max_samples`` crossed cells the mixture is fitted to a seeded random
+    subset of that size (the fit is over a few distinct log counts; 20,000 cells fix the mixture
+    weights to about 1 %, and the whole map would take seconds at paper scale).
     """
     from sklearn.mixture import GaussianMixture
 
@@ -155,6 +158,8 @@ def expected_count_from_counts(count: np.ndarray, max_components: int = 5, rando
     values = np.log(count[count >= 1.0]).reshape(-1, 1)
     if values.shape[0] < 4 or np.ptp(values) <= 0.0:
         return None
+    if values.shape[0] > max_samples:
+        values = np.random.default_rng(random_state).choice(values, size=max_samples, replace=False, axis=0)
     floor = math.log(2.0) / math.sqrt(12.0)
     best, best_bic = None, math.inf
     for k in range(1, min(max_components, np.unique(values).size) + 1):
