@@ -15,7 +15,6 @@ import math
 import time
 from typing import Any
 
-import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -23,8 +22,9 @@ from sensor_msgs.msg import PointCloud2
 
 from pedsem_ros import topics
 from pedsem_ros.conversions.encoding import EncodingError, decode_tracks, encode_tracks
+from pedsem_ros.conversions.poses import PoseMessageError, planar_pose
 from pedsem_ros.conversions.time import same_frame, time_msg_to_sec, to_time_msg
-from pedsem_ros.core.geometry import Pose2D, quaternion_to_yaw
+from pedsem_ros.core.geometry import Pose2D
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import SENSOR_QOS, STREAM_QOS
 from pedsem_ros.nodes.tracker import OdometryMessageError, odometry_pose
@@ -140,13 +140,11 @@ class GlobalFrameNode(PedsemNode):
             self.count_error('wrong_frame', f'localisation pose in {msg.header.frame_id!r}, expected '
                                             f'{self.params.map_frame!r}')
             return
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        quat = np.array([q.x, q.y, q.z, q.w])
-        norm = float(np.linalg.norm(quat))
-        if not (math.isfinite(norm) and norm > 1e-6):
-            self.count_error('bad_localisation', 'localisation quaternion is zero or not finite')
+        try:
+            pose = planar_pose(msg.pose.pose)
+        except PoseMessageError as err:
+            self.count_error('bad_localisation', f'localisation {err}')
             return
-        pose = Pose2D(p.x, p.y, float(quaternion_to_yaw(quat / norm)))
         jumps_before = self.core.counts['jumps']
         rejected_before = self.core.counts['jumps_rejected']
         try:

@@ -50,8 +50,8 @@ from pedsem_ros.conversions.occupancy import (
     occupancy_msg_to_grid,
     probability_to_occupancy_msg,
 )
+from pedsem_ros.conversions.poses import PoseMessageError, planar_pose
 from pedsem_ros.conversions.time import same_frame, time_msg_to_sec
-from pedsem_ros.core.geometry import quaternion_to_yaw
 from pedsem_ros.core.grid import GridMap
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import MAP_QOS, STREAM_QOS
@@ -268,17 +268,16 @@ class SemanticMapperNode(PedsemNode):
             self.count_error('wrong_frame', f'localisation pose in {msg.header.frame_id!r}, expected '
                                             f'{self.params.map_frame!r}')
             return
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        quat = np.array([q.x, q.y, q.z, q.w])
-        norm = float(np.linalg.norm(quat))
-        stamp = time_msg_to_sec(msg.header.stamp)
-        if not (math.isfinite(norm) and norm > 1e-6 and math.isfinite(p.x) and math.isfinite(p.y)):
-            self.count_error('bad_pose', 'localisation pose is not finite or its quaternion is zero')
+        try:
+            pose = planar_pose(msg.pose.pose)
+        except PoseMessageError as err:
+            self.count_error('bad_pose', f'localisation {err}')
             return
+        stamp = time_msg_to_sec(msg.header.stamp)
         if self.poses and stamp <= self.poses[-1][0]:
             self.count_error('pose_out_of_order', 'localisation pose not newer than the previous one')
             return
-        self.poses.append((stamp, float(p.x), float(p.y), float(quaternion_to_yaw(quat / norm))))
+        self.poses.append((stamp, pose.x, pose.y, pose.yaw))
 
     def exposure(self, geometry) -> np.ndarray | None:
         """Seconds each cell was in the configured sensor's view since the node started, or
