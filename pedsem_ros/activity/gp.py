@@ -380,39 +380,47 @@ class _ProcessConvolutionMean:
 class _VarianceWindow:
     """Latent posterior variance from the data of one window: exact GP or DTC on a lattice.
 
-    ``var(x) = sigma_y^2 - k(x)' D k(x)`` with ``D = (K_ff + sigma_n^2 I)^-1`` on the window's data
-    (exact) or ``D = K_uu^-1 - P^-1``, ``P = K_uu + K_uf K_fu / sigma_n^2`` on lattice nodes
-    (DTC; Quinonero-Candela & Rasmussen 2005). On a grid block the DTC form is evaluated through
-    the Kronecker structure of the SE kernel between two rectangular lattices.
+    Exact (few data): ``L = chol(K_ff + sigma_n^2 I)``, ``v = L^-1 k(x)``, ``var = sigma_y^2 - v'v``
+    (Rasmussen & Williams, Algorithm 2.1). DTC on lattice nodes (Quinonero-Candela & Rasmussen
+    2005): ``var = sigma_y^2 - k' K_uu^-1 k + k' P^-1 k`` with ``P = K_uu + K_uf K_fu / sigma_n^2``;
+    with ``L_u = chol(K_uu)``, ``A = L_u^-1 K_uf / sigma_n`` and ``L_B = chol(I + A A')`` (so that
+    ``P = L_u L_B L_B' L_u'``) it is ``sigma_y^2 - v'v + w'w`` with ``v = L_u^-1 k`` and
+    ``w = L_B^-1 v``: two triangular solves, no inverse. On a grid block the quadratic form is
+    evaluated through the Kronecker structure of the SE kernel between two rectangular lattices,
+    which needs its matrix ``D = L_u^-T (I - B^-1) L_u^-1`` (:meth:`_dtc_quadratic_form`), formed
+    by triangular solves from the factors.
     """
 
     def __init__(self, X: np.ndarray, hp: GPHyperparameters, lo: np.ndarray, hi: np.ndarray,
                  density: float, keep_radius: float, jitter: float) -> None:
         self.hp = hp
-        ell, sy2, sn2 = hp.length_scale, hp.signal_std ** 2, hp.noise_std ** 2
+        ell, sy2, sn = hp.length_scale, hp.signal_std ** 2, hp.noise_std
         self.signal_var = sy2
         self.spacing = ell / density
         self.i0 = np.ceil(lo / self.spacing).astype(np.int64)
         i1 = np.floor(hi / self.spacing).astype(np.int64)
         self.n_lat = np.maximum(i1 - self.i0 + 1, 0)                  # (nx, ny)
-        kept = self._kept_nodes(X, keep_radius * ell)                 # flat iy * nx + ix
-        self.exact = len(X) <= len(kept)
+        self.kept = self._kept_nodes(X, keep_radius * ell)            # flat iy * nx + ix
+        self.exact = len(X) <= len(self.kept)
+        self.chol_b: np.ndarray | None = None
         if self.exact:
             K = se_kernel(X, X, ell, sy2)
-            K[np.diag_indices_from(K)] += sn2
+            K[np.diag_indices_from(K)] += sn * sn
             self.support = X
-            D = _spd_inverse(K)
-        else:
-            nx = int(self.n_lat[0])
-            Z = np.column_stack([(kept % nx + self.i0[0]) * self.spacing, (kept // nx + self.i0[1]) * self.spacing])
-            Kuu = se_kernel(Z, Z, ell, sy2)
-            Kuu[np.diag_indices_from(Kuu)] += jitter * sy2
-            Kuf = se_kernel(Z, X, ell, sy2)
-            P = Kuu + (Kuf @ Kuf.T) / sn2
-            D = _spd_inverse(Kuu) - _spd_inverse(P)
-            self.support = Z
-            self.kept = kept
-        self.D = D
+            self.chol = linalg.cholesky(K, lower=True, check_finite=False)
+            return
+        nx = int(self.n_lat[0])
+        kept = self.kept
+        Z = np.column_stack([(kept % nx + self.i0[0]) * self.spacing, (kept // nx + self.i0[1]) * self.spacing])
+        Kuu = se_kernel(Z, Z, ell, sy2)
+        Kuu[np.diag_indices_from(Kuu)] += jitter * sy2
+        self.support = Z
+        self.chol = linalg.cholesky(Kuu, lower=True, check_finite=False)
+        A = linalg.solve_triangular(self.chol, se_kernel(Z, X, ell, sy2), lower=True, check_finite=False) / sn
+        self.gram = A @ A.T                                            # B - I
+        B = self.gram.copy()
+        B[np.diag_indices_from(B)] += 1.0                              # eigenvalues >= 1: well conditioned
+        self.chol_b = linalg.cholesky(B, lower=True, check_finite=False)
 
     def _kept_nodes(self, X: np.ndarray, keep: float) -> np.ndarray:
         nx, ny = int(self.n_lat[0]), int(self.n_lat[1])
@@ -429,13 +437,30 @@ class _VarianceWindow:
         return np.flatnonzero(near.ravel())
 
     def predict(self, Xs: np.ndarray) -> np.ndarray:
-        """Latent variance at points ``Xs`` (n, 2)."""
+        """Latent variance at points ``Xs`` (n, 2), m; clipped to [0, sigma_y^2] against rounding."""
         Ks = se_kernel(self.support, Xs, self.hp.length_scale, self.signal_var)
-        var = self.signal_var - np.einsum('ij,ij->j', Ks, self.D @ Ks)
+        v = linalg.solve_triangular(self.chol, Ks, lower=True, check_finite=False)
+        var = self.signal_var - np.einsum('ij,ij->j', v, v)
+        if self.chol_b is not None:
+            w = linalg.solve_triangular(self.chol_b, v, lower=True, check_finite=False)
+            var += np.einsum('ij,ij->j', w, w)
         return np.clip(var, 0.0, self.signal_var)
 
+    def _dtc_quadratic_form(self) -> np.ndarray:
+        """``D = K_uu^-1 - P^-1 = L_u^-T (I - B^-1) L_u^-1`` on the kept nodes, by triangular solves.
+
+        ``I - B^-1 = B^-1 (B - I)`` is a Cholesky solve with ``B``, whose eigenvalues are >= 1, so
+        no large matrices are subtracted (the explicit ``K_uu^-1 - P^-1`` cancels badly).
+        """
+        assert self.chol_b is not None
+        C = linalg.cho_solve((self.chol_b, True), self.gram, check_finite=False)
+        C = 0.5 * (C + C.T)
+        half = linalg.solve_triangular(self.chol, C, trans='T', lower=True, check_finite=False)   # L_u^-T C
+        D = linalg.solve_triangular(self.chol, half.T, trans='T', lower=True, check_finite=False)
+        return 0.5 * (D + D.T)
+
     def predict_block(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """Latent variance on the grid block of column centres ``xs`` and row centres ``ys``."""
+        """Latent variance on the grid block of column centres ``xs`` and row centres ``ys`` (m) -> (len(ys), len(xs))."""
         if self.exact:
             gx, gy = np.meshgrid(xs, ys)
             return self.predict(np.column_stack([gx.ravel(), gy.ravel()])).reshape(len(ys), len(xs))
@@ -447,21 +472,12 @@ class _VarianceWindow:
         ey = np.exp((ys[:, None] - zy[None, :]) ** 2 * (-0.5 / (ell * ell)))   # (R, ny)
         # k(x)' D k(x) with k = sy2 * ey[r, iy] ex[c, ix]; D embedded in the full lattice.
         full = np.zeros((ny * nx, ny * nx))
-        full[np.ix_(self.kept, self.kept)] = self.D
+        full[np.ix_(self.kept, self.kept)] = self._dtc_quadratic_form()
         d4 = full.reshape(ny, nx, ny, nx).transpose(0, 2, 1, 3).reshape(ny * ny, nx * nx)
         ay = np.einsum('ri,rj->rij', ey, ey).reshape(len(ys), ny * ny)
         ax = np.einsum('ci,cj->cij', ex, ex).reshape(len(xs), nx * nx)
         quad = (ay @ d4) @ ax.T * (sy2 * sy2)
         return np.clip(sy2 - quad, 0.0, sy2)
-
-
-def _spd_inverse(A: np.ndarray) -> np.ndarray:
-    """Inverse of a symmetric positive definite matrix from its Cholesky factor (LAPACK potri)."""
-    L = linalg.cholesky(A, lower=True, check_finite=False)
-    inv, info = lapack.dpotri(L, lower=1)
-    if info != 0:
-        raise GPError(f'matrix inversion failed (potri info {info})')
-    return np.tril(inv) + np.tril(inv, -1).T
 
 
 class SparseGPRegressor:
