@@ -6,8 +6,8 @@ import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-import pedsem_ros.activity.gp as gp_module
 from pedsem_ros.activity.gp import GPError, SparseGPRegressor, block_log_marginal_likelihood, spatial_blocks
+from pedsem_ros.activity.gp_mean import ProcessConvolutionMean
 from pedsem_ros.core.grid import GridGeometry
 
 threadpoolctl = pytest.importorskip('threadpoolctl')
@@ -116,15 +116,16 @@ def test_far_from_data_is_the_prior():
     assert np.all(grid_mean == 0.0) and np.allclose(grid_var, 0.64)
 
 
-def test_schwarz_cg_equals_direct_solve(monkeypatch):
+def test_schwarz_cg_equals_direct_solve():
     X, y = data(600, (20, 15), seed=7)
     iterative = SparseGPRegressor(1.0, 1.0, 0.1, optimize=False).fit(X, y)
     assert iterative.cg_converged_ and 0 < iterative.cg_iterations_ < 60
-    monkeypatch.setattr(gp_module, '_DENSE_NODES', 10 ** 9)
-    direct = SparseGPRegressor(1.0, 1.0, 0.1, optimize=False).fit(X, y)
-    assert direct.cg_iterations_ == 0
+    hp = iterative.hyperparameters_
+    direct = ProcessConvolutionMean(X, y, hp, iterative.mean_density, iterative.cg_rtol, iterative.cg_maxiter,
+                                    dense_nodes=10 ** 9)
+    assert direct.iterations == 0
     Xs = np.random.default_rng(8).uniform(0, 1, (500, 2)) * [20, 15]
-    np.testing.assert_allclose(iterative.predict(Xs, False)[0], direct.predict(Xs, False)[0], atol=1e-6)
+    np.testing.assert_allclose(iterative.predict(Xs, False)[0], direct.predict(Xs), atol=1e-6)
 
 
 def test_spatial_blocks_partition_the_points():
