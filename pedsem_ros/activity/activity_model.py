@@ -73,8 +73,8 @@ def training_tuples(tracks: Sequence[Track], clusters: np.ndarray) -> tuple[np.n
     return xy, {'speed': np.hypot(v[:, 0], v[:, 1]), 'vx': v[:, 0], 'vy': v[:, 1]}
 
 
-def _chained(submit_one: Callable[..., Future], first: Callable[..., Any], per_args: Sequence[tuple],
-             then: tuple[Callable[..., Any], tuple] | None) -> list[Any]:
+def _chained(submit_one: Callable[..., Future[Any]], first: Callable[..., Any], per_args: Sequence[tuple[Any, ...]],
+             then: tuple[Callable[..., Any], tuple[Any, ...]] | None) -> list[Any]:
     """``first(*args)`` for each ``args`` through ``submit_one(function, *args) -> Future``, in
     order; with ``then = (second, more)``, ``(r, second(r, *more))`` pairs, each ``second`` submitted
     as soon as its ``r`` is ready."""
@@ -82,7 +82,7 @@ def _chained(submit_one: Callable[..., Future], first: Callable[..., Any], per_a
     if then is None:
         return [future.result() for future in futures]
     second, more = then
-    following: dict[int, Future] = {}
+    following: dict[int, Future[Any]] = {}
     waiting = {future: i for i, future in enumerate(futures)}
     while waiting:
         done, _ = wait(waiting, return_when=FIRST_COMPLETED)
@@ -138,8 +138,8 @@ class ActivityModel:
         params.setdefault('random_state', self.random_state)
         return params
 
-    def _map_gps(self, function: Callable[..., Any], per_target: Sequence[tuple],
-                 then: tuple[Callable[..., Any], tuple] | None = None) -> list[Any]:
+    def _map_gps(self, function: Callable[..., Any], per_target: Sequence[tuple[Any, ...]],
+                 then: tuple[Callable[..., Any], tuple[Any, ...]] | None = None) -> list[Any]:
         """``function(*args, blas_threads)`` for each target's ``args``, by :attr:`backend`, in order.
 
         With ``then = (second, more)``, each result ``r`` goes on to ``second(r, *more,
@@ -161,7 +161,10 @@ class ActivityModel:
                               RuntimeWarning, stacklevel=3)
         # BLAS limits are per process: set once around the threads, not by each thread.
         with blas_limit(self.blas_threads), ThreadPoolExecutor(max_workers=jobs) as pool:
-            return _chained(lambda fn, *args: pool.submit(fn, *args, None), function, per_target, then)
+            def submit_thread(fn: Callable[..., Any], *args: Any) -> Future[Any]:
+                return pool.submit(fn, *args, None)
+
+            return _chained(submit_thread, function, per_target, then)
 
     def fit(self, tracks: Sequence[Track]) -> ActivityModel:
         """Classify, cluster and learn the three GPs from ``tracks`` (in ``map``)."""
@@ -199,7 +202,7 @@ class ActivityModel:
             residuals = v - np.where(along, 1.0, -1.0)[:, None] * field
             self.velocity_spread_ = LocalVelocitySpread().fit(self.moving_tracks_, residuals)
 
-    def _gp_training(self, tracks: Sequence[Track]) -> list[tuple]:
+    def _gp_training(self, tracks: Sequence[Track]) -> list[tuple[Any, ...]]:
         """Classify and cluster ``tracks`` (setting the fitted attributes but ``gps_``); each
         GP's ``(X, y, params)``."""
         if not (0.0 < self.observed_var_ratio <= 1.0):
@@ -242,7 +245,7 @@ class ActivityModel:
             grid['direction_mean'] = direction
             grid['direction_var'] = spread
             grid['track_count'] = track_counts(self.moving_tracks_, geometry)
-            grid['observed'] = self._observed(grid)
+            grid['observed'] = self._observed({f'{t}_var': grid[f'{t}_var'] for t in GP_TARGETS})
             grid['p_a_mean'], grid['p_a_var'] = self.travel_sense_.predict_grid(geometry)
         self.predict_seconds_ = time.perf_counter() - start
         return GridMap(geometry, {name: grid[name] for name in ACTIVITY_LAYERS})

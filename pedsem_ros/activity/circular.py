@@ -33,6 +33,7 @@ over ``theta`` (:func:`projected_normal_density`) and against the isotropic clos
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 from scipy import special
@@ -57,21 +58,26 @@ def abs_angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.nda
 def mean_resultant(angles: np.ndarray, weights: np.ndarray | None = None, axis: int | None = None) -> np.ndarray:
     """Complex mean resultant ``sum w e^{i a} / sum w`` of angles (rad)."""
     z = np.exp(1j * np.asarray(angles, dtype=np.float64))
+    result: np.ndarray
     if weights is None:
-        return np.mean(z, axis=axis)
-    w = np.asarray(weights, dtype=np.float64)
-    return np.sum(w * z, axis=axis) / np.sum(w, axis=axis)
+        result = np.mean(z, axis=axis)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        result = np.sum(w * z, axis=axis) / np.sum(w, axis=axis)
+    return result
 
 
 def circular_mean(angles: np.ndarray, weights: np.ndarray | None = None, axis: int | None = None) -> np.ndarray:
     """Circular mean of angles (rad), in (-pi, pi]; 0 when the resultant vanishes."""
     r = mean_resultant(angles, weights, axis)
-    return wrap_angle(np.arctan2(np.imag(r), np.real(r)))
+    # r is numpy (never a Python float), so wrap_angle takes its array path.
+    return cast(np.ndarray, wrap_angle(np.arctan2(np.imag(r), np.real(r))))
 
 
 def circular_variance(angles: np.ndarray, weights: np.ndarray | None = None, axis: int | None = None) -> np.ndarray:
     """Circular variance ``1 - |mean resultant|`` of angles, in [0, 1]."""
-    return 1.0 - np.abs(mean_resultant(angles, weights, axis))
+    result: np.ndarray = 1.0 - np.abs(mean_resultant(angles, weights, axis))
+    return result
 
 
 def isotropic_mean_resultant_length(rho: np.ndarray | float) -> np.ndarray:
@@ -84,7 +90,8 @@ def isotropic_mean_resultant_length(rho: np.ndarray | float) -> np.ndarray:
     """
     rho = np.asarray(rho, dtype=np.float64)
     x = 0.25 * rho * rho
-    return math.sqrt(math.pi / 2.0) * 0.5 * rho * (special.ive(0, x) + special.ive(1, x))
+    result: np.ndarray = math.sqrt(math.pi / 2.0) * 0.5 * rho * (special.ive(0, x) + special.ive(1, x))
+    return result
 
 
 def projected_normal_moment(mu_x: np.ndarray, mu_y: np.ndarray, var_x: np.ndarray, var_y: np.ndarray,
@@ -131,7 +138,8 @@ def _concentrated_moment(mx: np.ndarray, my: np.ndarray, vx: np.ndarray, vy: np.
     trace = vx + vy
     ex = ux + (3.0 * ux * quad - 2.0 * vx * ux - trace * ux) / (2.0 * m2)
     ey = uy + (3.0 * uy * quad - 2.0 * vy * uy - trace * uy) / (2.0 * m2)
-    return ex + 1j * ey
+    result: np.ndarray = ex + 1j * ey
+    return result
 
 
 def _integral_moment(mx: np.ndarray, my: np.ndarray, vx: np.ndarray, vy: np.ndarray, step: float) -> np.ndarray:
@@ -155,7 +163,8 @@ def _integral_moment(mx: np.ndarray, my: np.ndarray, vx: np.ndarray, vy: np.ndar
     scale = _TWO_OVER_SQRT_PI * h
     re = scale * np.sum(common / dx, axis=1) * mx
     im = scale * np.sum(common / dy, axis=1) * my
-    return re + 1j * im
+    result: np.ndarray = re + 1j * im
+    return result
 
 
 def projected_normal_direction(mu_x: np.ndarray, mu_y: np.ndarray, var_x: np.ndarray, var_y: np.ndarray,
@@ -174,7 +183,7 @@ def projected_normal_direction(mu_x: np.ndarray, mu_y: np.ndarray, var_x: np.nda
     var = np.empty(n, dtype=np.float64)
     for start in range(0, n, chunk_size):
         sl = slice(start, min(n, start + chunk_size))
-        moment = projected_normal_moment(*(a[sl] for a in flat))
+        moment = projected_normal_moment(flat[0][sl], flat[1][sl], flat[2][sl], flat[3][sl])
         mean[sl] = wrap_angle(np.arctan2(moment.imag, moment.real))
         var[sl] = np.clip(1.0 - np.abs(moment), 0.0, 1.0)
     return mean.reshape(shape), var.reshape(shape)
@@ -208,4 +217,5 @@ def projected_normal_density(theta: np.ndarray, mu: np.ndarray, cov: np.ndarray)
     gap = np.maximum(cc - d * d, 0.0)
     first = np.exp(-0.5 * cc) / (2.0 * math.pi * sqrt_det * a)
     second = d * special.ndtr(d) * np.exp(-0.5 * gap) / (math.sqrt(2.0 * math.pi) * sqrt_det * a)
-    return first + second
+    result: np.ndarray = first + second
+    return result

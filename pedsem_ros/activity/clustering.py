@@ -66,7 +66,8 @@ def pair_similarity(x1: np.ndarray, y1: np.ndarray, th1: np.ndarray,
     """
     d_theta = np.abs(th1 - th2)
     d_theta = np.minimum(d_theta, _TWO_PI - d_theta)
-    return (1.0 - d_theta / _HALF_PI) / (np.hypot(x1 - x2, y1 - y2) + c)
+    result: np.ndarray = (1.0 - d_theta / _HALF_PI) / (np.hypot(x1 - x2, y1 - y2) + c)
+    return result
 
 
 def track_tuples(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -183,7 +184,8 @@ def _morton_code(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
         v = (v | (v << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
         v = (v | (v << np.uint64(2))) & np.uint64(0x1249249249249249)
         return v
-    return spread(ix) | (spread(iy) << np.uint64(1))
+    result: np.ndarray = spread(ix) | (spread(iy) << np.uint64(1))
+    return result
 
 
 def _distinct(values: np.ndarray, scratch: np.ndarray) -> np.ndarray:
@@ -202,7 +204,7 @@ class _Bounds:
                  phi: np.ndarray, half_width: np.ndarray) -> None:
         self.cx, self.cy, self.radius, self.phi, self.half_width = cx, cy, radius, phi, half_width
 
-    def take(self, index: np.ndarray) -> tuple[np.ndarray, ...]:
+    def take(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(cx, cy, radius, phi, half_width) of the sets ``index``."""
         return (self.cx[index], self.cy[index], self.radius[index], self.phi[index], self.half_width[index])
 
@@ -488,8 +490,9 @@ class BidirectionalClustering:
 
     def assign(self, tracks: Sequence[Track]) -> np.ndarray:
         """Assign new tracks to the cluster with the higher ``SIM`` (A on a tie)."""
-        sim_a = similarity_to_tuples(tracks, *self.tuples_a_.T, distance_const=self.distance_const)
+        a, b = self.tuples_a_, self.tuples_b_       # (n, 3): x, y (m), theta (rad)
+        sim_a = similarity_to_tuples(tracks, a[:, 0], a[:, 1], a[:, 2], distance_const=self.distance_const)
         if len(self.tuples_b_) == 0:
             return np.full(len(tracks), CLUSTER_A, dtype=np.int64)
-        sim_b = similarity_to_tuples(tracks, *self.tuples_b_.T, distance_const=self.distance_const)
+        sim_b = similarity_to_tuples(tracks, b[:, 0], b[:, 1], b[:, 2], distance_const=self.distance_const)
         return np.where(sim_a >= sim_b, CLUSTER_A, CLUSTER_B).astype(np.int64)

@@ -52,8 +52,10 @@ Modules: :mod:`.gp_kernel` (hyperparameters, kernel, spatial indexing), :mod:`.g
 from __future__ import annotations
 
 import math
+from typing import Literal, overload
 
 import numpy as np
+import numpy.typing as npt
 
 from ..core.grid import GridGeometry
 from .gp_kernel import GPError, GPHyperparameters, TileIndex, se_kernel, spatial_blocks
@@ -117,14 +119,19 @@ class SparseGPRegressor:
 
     # ---- fitting -----------------------------------------------------------------------------
     @staticmethod
-    def _check_xy(X: np.ndarray, y: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    def _check_x(X: np.ndarray) -> np.ndarray:
+        """``X`` as float64 (n, 2) positions, m; GPError otherwise."""
         X = np.asarray(X, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != 2:
             raise GPError(f'X must have shape (n, 2) (positions in m), got {X.shape}')
         if not np.all(np.isfinite(X)):
             raise GPError('X contains non-finite values')
-        if y is None:
-            return X, None
+        return X
+
+    @classmethod
+    def _check_xy(cls, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``X`` as in :meth:`_check_x` and ``y`` as float64 (n,); GPError otherwise."""
+        X = cls._check_x(X)
         y = np.asarray(y, dtype=np.float64).reshape(-1)
         if len(y) != len(X):
             raise GPError(f'X has {len(X)} rows but y has {len(y)} values')
@@ -136,7 +143,8 @@ class SparseGPRegressor:
         b = np.log(np.array([self.length_scale_bounds, self.signal_std_bounds, self.noise_std_bounds], dtype=float))
         if not (np.all(np.isfinite(b)) and np.all(b[:, 0] < b[:, 1])):
             raise GPError('hyperparameter bounds must be positive, finite and increasing')
-        return b
+        bounds: np.ndarray = b
+        return bounds
 
     def _objective_blocks(self, X: np.ndarray, rng: np.random.Generator) -> list[np.ndarray]:
         n = len(X)
@@ -207,9 +215,15 @@ class SparseGPRegressor:
         return VarianceWindow(self.X_train_[idx], self.hyperparameters_, lo, hi,
                                float(self.variance_density), KEEP_RADIUS, float(self.jitter))
 
+    @overload
+    def predict(self, X: np.ndarray, return_var: Literal[True] = ...) -> tuple[np.ndarray, np.ndarray]: ...
+
+    @overload
+    def predict(self, X: np.ndarray, return_var: Literal[False]) -> tuple[np.ndarray, None]: ...
+
     def predict(self, X: np.ndarray, return_var: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Posterior mean and latent variance at positions ``X`` (n, 2) in ``map``, m."""
-        X, _ = self._check_xy(X)
+        X = self._check_x(X)
         hp = self.hyperparameters_
         if len(X) == 0:
             return np.zeros(0), (np.zeros(0) if return_var else None)
@@ -231,8 +245,16 @@ class SparseGPRegressor:
             var[rows] = window.predict(X[rows])
         return mean, var
 
+    @overload
+    def predict_grid(self, geometry: GridGeometry, return_var: Literal[True] = ...,
+                     dtype: npt.DTypeLike = ...) -> tuple[np.ndarray, np.ndarray]: ...
+
+    @overload
+    def predict_grid(self, geometry: GridGeometry, return_var: Literal[False],
+                     dtype: npt.DTypeLike = ...) -> tuple[np.ndarray, None]: ...
+
     def predict_grid(self, geometry: GridGeometry, return_var: bool = True,
-                     dtype: np.dtype = np.float32) -> tuple[np.ndarray, np.ndarray | None]:
+                     dtype: npt.DTypeLike = np.float32) -> tuple[np.ndarray, np.ndarray | None]:
         """Posterior mean and latent variance at every cell centre of ``geometry`` (arrays (H, W)).
 
         The mean is a separable filter of the weight image (row blocks bound the memory); the

@@ -32,7 +32,8 @@ def squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Squared Euclidean distances between rows of ``a`` (n, 2) and ``b`` (m, 2)."""
     dx = a[:, 0][:, None] - b[:, 0][None, :]
     dy = a[:, 1][:, None] - b[:, 1][None, :]
-    return dx * dx + dy * dy
+    result: np.ndarray = dx * dx + dy * dy
+    return result
 
 
 def se_kernel(a: np.ndarray, b: np.ndarray, length_scale: float, signal_var: float) -> np.ndarray:

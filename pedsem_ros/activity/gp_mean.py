@@ -88,7 +88,8 @@ class ProcessConvolutionMean:
         factors = self._schwarz_blocks(X, active % nx, active // nx, inv_noise, block, overlap)
 
         def matvec(v: np.ndarray) -> np.ndarray:
-            return v / self.prior_var + (Gt @ (G @ v)) * inv_noise
+            result: np.ndarray = v / self.prior_var + (Gt @ (G @ v)) * inv_noise
+            return result
 
         def precondition(r: np.ndarray) -> np.ndarray:
             z = np.zeros(n)

@@ -84,7 +84,8 @@ class VarianceWindow:
         if self.chol_b is not None:
             w = linalg.solve_triangular(self.chol_b, v, lower=True, check_finite=False)
             var += np.einsum('ij,ij->j', w, w)
-        return np.clip(var, 0.0, self.signal_var)
+        result: np.ndarray = np.clip(var, 0.0, self.signal_var)
+        return result
 
     def _dtc_quadratic_form(self) -> np.ndarray:
         """``D = K_uu^-1 - P^-1 = L_u^-T (I - B^-1) L_u^-1`` on the kept nodes, by triangular solves.
@@ -97,7 +98,8 @@ class VarianceWindow:
         C = 0.5 * (C + C.T)
         half = linalg.solve_triangular(self.chol, C, trans='T', lower=True, check_finite=False)   # L_u^-T C
         D = linalg.solve_triangular(self.chol, half.T, trans='T', lower=True, check_finite=False)
-        return 0.5 * (D + D.T)
+        result: np.ndarray = 0.5 * (D + D.T)
+        return result
 
     def predict_block(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """Latent variance on the grid block of column centres ``xs`` and row centres ``ys`` (m) -> (len(ys), len(xs))."""
@@ -117,5 +119,6 @@ class VarianceWindow:
         ay = np.einsum('ri,rj->rij', ey, ey).reshape(len(ys), ny * ny)
         ax = np.einsum('ci,cj->cij', ex, ex).reshape(len(xs), nx * nx)
         quad = (ay @ d4) @ ax.T * (sy2 * sy2)
-        return np.clip(sy2 - quad, 0.0, sy2)
+        result: np.ndarray = np.clip(sy2 - quad, 0.0, sy2)
+        return result
 

@@ -51,12 +51,22 @@ def _covariance(sums: np.ndarray, prior: np.ndarray, c: float) -> np.ndarray:
                      (sums[..., 3] + c * prior[2]) / den], axis=-1)
 
 
+def _regularised(cov: np.ndarray) -> np.ndarray:
+    """``cov`` (n, 3) ``xx, xy, yy``, (m/s)^2, in place: variances >= 1e-6, correlation within +-0.999."""
+    cov[:, 0] = np.maximum(cov[:, 0], 1e-6)
+    cov[:, 2] = np.maximum(cov[:, 2], 1e-6)
+    limit = 0.999 * np.sqrt(cov[:, 0] * cov[:, 2])
+    cov[:, 1] = np.clip(cov[:, 1], -limit, limit)
+    return cov
+
+
 def gaussian_logpdf_cov(d: np.ndarray, cov: np.ndarray) -> np.ndarray:
     """Log density of offsets ``d`` (n, 2) under N(0, cov), ``cov`` given as (n, 3) ``xx, xy, yy``."""
     a, b, c = cov[:, 0], cov[:, 1], cov[:, 2]
     det = a * c - b * b
     maha = (c * d[:, 0] ** 2 - 2 * b * d[:, 0] * d[:, 1] + a * d[:, 1] ** 2) / det
-    return -0.5 * (maha + np.log(det)) - math.log(2.0 * math.pi)
+    result: np.ndarray = -0.5 * (maha + np.log(det)) - math.log(2.0 * math.pi)
+    return result
 
 
 def weighted_bidirectional_logpdf_cov(v: np.ndarray, mean: np.ndarray, cov: np.ndarray, p_a: np.ndarray) -> np.ndarray:
@@ -65,8 +75,9 @@ def weighted_bidirectional_logpdf_cov(v: np.ndarray, mean: np.ndarray, cov: np.n
     v, mean = np.asarray(v, float), np.asarray(mean, float)
     p_a = np.clip(np.asarray(p_a, float), 0.0, 1.0)
     with np.errstate(divide='ignore'):
-        return np.logaddexp(np.log(p_a) + gaussian_logpdf_cov(v - mean, cov),
-                            np.log1p(-p_a) + gaussian_logpdf_cov(v + mean, cov))
+        result: np.ndarray = np.logaddexp(np.log(p_a) + gaussian_logpdf_cov(v - mean, cov),
+                                          np.log1p(-p_a) + gaussian_logpdf_cov(v + mean, cov))
+    return result
 
 
 class LocalVelocitySpread:
@@ -109,7 +120,8 @@ class LocalVelocitySpread:
             block = time_blocks(tracks, n_blocks)
             self.cv_log_likelihood_ = np.array([self._cv_scores(h, moments, r, block, n_blocks, priors)
                                                 for h in candidates])
-            best = np.unravel_index(int(np.argmax(self.cv_log_likelihood_)), self.cv_log_likelihood_.shape)
+            best = tuple(int(i) for i in np.unravel_index(int(np.argmax(self.cv_log_likelihood_)),
+                                                          self.cv_log_likelihood_.shape))
         else:
             self.cv_log_likelihood_ = np.full((len(candidates), len(priors)), np.nan)
             best = (0, 0)
@@ -137,10 +149,7 @@ class LocalVelocitySpread:
         sums[:, 0] = np.clip(sums[:, 0], 0.0, None)
         out = []
         for c in priors:
-            cov = _covariance(sums, self.global_cov_, c)
-            cov[:, 0] = np.maximum(cov[:, 0], 1e-6)
-            cov[:, 2] = np.maximum(cov[:, 2], 1e-6)
-            cov[:, 1] = np.clip(cov[:, 1], -0.999 * np.sqrt(cov[:, 0] * cov[:, 2]), 0.999 * np.sqrt(cov[:, 0] * cov[:, 2]))
+            cov = _regularised(_covariance(sums, self.global_cov_, c))
             out.append(float(np.mean(gaussian_logpdf_cov(r, cov))))
         return np.array(out)
 
@@ -149,9 +158,4 @@ class LocalVelocitySpread:
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         sums = self._lattice.at(self._sums, xy).astype(np.float64) / 1.0
         sums[:, 0] = np.clip(sums[:, 0], 0.0, None)
-        cov = _covariance(sums, self.global_cov_, self.prior_count_)
-        cov[:, 0] = np.maximum(cov[:, 0], 1e-6)
-        cov[:, 2] = np.maximum(cov[:, 2], 1e-6)
-        limit = 0.999 * np.sqrt(cov[:, 0] * cov[:, 2])
-        cov[:, 1] = np.clip(cov[:, 1], -limit, limit)
-        return cov
+        return _regularised(_covariance(sums, self.global_cov_, self.prior_count_))

@@ -88,7 +88,8 @@ def path_lengths(track: Track) -> np.ndarray:
     if len(track) < 2:
         return np.zeros(len(track))
     step = np.hypot(*np.diff(track.xy, axis=0).T)
-    return 0.5 * (np.r_[0.0, step] + np.r_[step, 0.0])
+    result: np.ndarray = 0.5 * (np.r_[0.0, step] + np.r_[step, 0.0])
+    return result
 
 
 def time_blocks(tracks: Sequence[Track], n_blocks: int) -> np.ndarray:
@@ -202,7 +203,8 @@ class TravelSense:
         if self.n_blocks_ >= 2 and (len(self.candidates_), len(saturations), len(priors)) != (1, 1, 1):
             self.cv_log_likelihood_ = np.array([self._cv_scores(h, block, is_a, saturations, priors)
                                                 for h in self.candidates_])
-            best = np.unravel_index(int(np.argmax(self.cv_log_likelihood_)), self.cv_log_likelihood_.shape)
+            best = tuple(int(i) for i in np.unravel_index(int(np.argmax(self.cv_log_likelihood_)),
+                                                          self.cv_log_likelihood_.shape))
         else:
             self.cv_log_likelihood_ = np.full((len(self.candidates_), len(saturations), len(priors)), np.nan)
             best = (0, 0, 0)
@@ -229,8 +231,8 @@ class TravelSense:
         counts = np.clip(counts, 0.0, None) / (math.sqrt(2.0 * math.pi) * h)
         counts[np.arange(len(block)), block] = 0.0          # a tuple's own block does not vote
         scores = np.empty((len(saturations), len(priors)))
-        for i, k in enumerate(saturations):
-            votes_a, votes = self._votes(counts, k)
+        for i, saturation in enumerate(saturations):
+            votes_a, votes = self._votes(counts, saturation)
             for j, c in enumerate(priors):
                 mean = (c + votes_a) / (2.0 * c + votes)
                 scores[i, j] = float(np.mean(np.log(np.where(is_a, mean, 1.0 - mean))))
@@ -254,7 +256,8 @@ class TravelSense:
 
     def effective_counts(self, xy: np.ndarray) -> np.ndarray:
         """Effective numbers of cluster-A and cluster-B tracks near positions ``xy`` (n, 2) -> (n, 2)."""
-        return self.block_counts(xy).sum(axis=1)
+        result: np.ndarray = self.block_counts(xy).sum(axis=1)
+        return result
 
     def predict(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance of ``p_A`` at positions ``xy`` (n, 2) in ``map``."""
@@ -290,7 +293,8 @@ def cluster_senses(tracks: Sequence[Track], clusters: np.ndarray) -> np.ndarray:
 def field_senses(v: np.ndarray, field: np.ndarray) -> np.ndarray:
     """Per-tuple sense from the learned field: True where the velocity ``v`` (n, 2) goes along the
     cluster-A field ``field`` (n, 2) at its position (``v . field >= 0``)."""
-    return np.einsum('ij,ij->i', np.asarray(v, float), np.asarray(field, float)) >= 0.0
+    result: np.ndarray = np.einsum('ij,ij->i', np.asarray(v, float), np.asarray(field, float)) >= 0.0
+    return result
 
 
 def weighted_bidirectional_logpdf(v: np.ndarray, mean: np.ndarray, var: np.ndarray, p_a: np.ndarray) -> np.ndarray:
@@ -302,7 +306,8 @@ def weighted_bidirectional_logpdf(v: np.ndarray, mean: np.ndarray, var: np.ndarr
     forward = norm - 0.5 * np.sum((v - mean) ** 2 / var, axis=1)
     backward = norm - 0.5 * np.sum((v + mean) ** 2 / var, axis=1)
     with np.errstate(divide='ignore'):
-        return np.logaddexp(np.log(p_a) + forward, np.log1p(-p_a) + backward)
+        result: np.ndarray = np.logaddexp(np.log(p_a) + forward, np.log1p(-p_a) + backward)
+        return result
 
 
 def dominant_direction(direction_mean: np.ndarray, p_a: np.ndarray, share: float = ONE_WAY_SHARE) -> np.ndarray:

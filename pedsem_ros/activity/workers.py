@@ -49,11 +49,12 @@ _pool: WorkerPool | None = None
 _shutdowns = 0
 
 
-def blas_limit(threads: int | None):
+def blas_limit(threads: int | None) -> contextlib.AbstractContextManager[object]:
     """A context limiting BLAS to ``threads`` threads in this process (None: no limit)."""
     if threads is None or threadpool_limits is None:
         return contextlib.nullcontext()
-    return threadpool_limits(limits=int(threads), user_api='blas')
+    limit: contextlib.AbstractContextManager[object] = threadpool_limits(limits=int(threads), user_api='blas')
+    return limit
 
 
 def fit_gp(X: np.ndarray, y: np.ndarray, params: Mapping[str, Any],
@@ -70,13 +71,13 @@ def predict_gp(gp: SparseGPRegressor, geometry: GridGeometry,
         return gp.predict_grid(geometry)
 
 
-def _call(job: tuple) -> Any:
+def _call(job: tuple[Any, ...]) -> Any:
     """In a worker: ``function(*args)`` for ``job = (function, *args)``."""
     function, *args = job
     return function(*args)
 
 
-def _caller() -> Callable[[tuple], Any]:
+def _caller() -> Callable[[tuple[Any, ...]], Any]:
     return _call
 
 
@@ -90,8 +91,8 @@ class WorkerPool:
 
     def __init__(self, workers: int) -> None:
         self._lock = threading.Lock()
-        self._queue: collections.deque[tuple[Future, tuple]] = collections.deque()
-        self._running: dict[int, Future] = {}   # worker index -> its job's future
+        self._queue: collections.deque[tuple[Future[Any], tuple[Any, ...]]] = collections.deque()
+        self._running: dict[int, Future[Any]] = {}   # worker index -> its job's future
         self.broken: str | None = None
         self.helpers = [processes.HelperProcess(_caller, (), functools.partial(self._done, i),
                                                 functools.partial(self._lost, i), name=f'GP worker {i}')
@@ -106,9 +107,9 @@ class WorkerPool:
         """Wait until every worker process has started; False after ``timeout`` s."""
         return all(helper.wait_started(timeout) for helper in self.helpers)
 
-    def submit(self, function: Callable[..., Any], *args: Any) -> Future:
+    def submit(self, function: Callable[..., Any], *args: Any) -> Future[Any]:
         """``function(*args)`` in the next idle worker; ``function`` must be importable."""
-        future: Future = Future()
+        future: Future[Any] = Future()
         with self._lock:
             if self.broken is not None:
                 raise processes.HelperLost(self.broken)
@@ -165,7 +166,7 @@ def process_pool(workers: int) -> WorkerPool:
         return _pool
 
 
-def submit(workers: int, function: Callable[..., Any], *args: Any) -> Future:
+def submit(workers: int, function: Callable[..., Any], *args: Any) -> Future[Any]:
     """``function(*args)`` in the shared pool of ``workers`` processes. ``function`` must be
     importable (not from ``__main__``); raises HelperLost when the pool is broken."""
     return process_pool(workers).submit(function, *args)
