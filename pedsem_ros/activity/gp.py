@@ -22,7 +22,7 @@ offer is locality (correlations below 1e-4 beyond 4.3 l), and separability. This
   genuine marginal likelihood of its block, so the estimate is consistent (blocks should span
   a few length scales); with one block (n <= block size) it *is* scikit-learn's objective.
 * **Posterior mean**, globally, in the weight-space (process-convolution) form of the SE kernel
-  (:class:`_ProcessConvolutionMean`): ``f(x) = sum_j g(x - z_j) w_j`` on a regular lattice of
+  (:class:`.gp_mean.ProcessConvolutionMean`): ``f(x) = sum_j g(x - z_j) w_j`` on a regular lattice of
   spacing ``l / mean_density`` with i.i.d. Gaussian weights reproduces the SE kernel to ~3e-9
   (Poisson summation). The weights' posterior mean solves a sparse, well-conditioned system
   ``(I/c + G'G/sigma_n^2) w = G'y/sigma_n^2`` by conjugate gradients with an additive-Schwarz
@@ -30,12 +30,13 @@ offer is locality (correlations below 1e-4 beyond 4.3 l), and separability. This
   weight image. No truncation of the data: the mean agrees with the exact GP to ~1e-5 sigma_y.
   (A mean computed from local windows alone converges only slowly with the window margin:
   with dense data and a high signal-to-noise ratio the equivalent kernel has long tails.)
-* **Posterior variance**, locally (:class:`_VarianceWindow`): the plane is cut into tiles of
+* **Posterior variance**, locally (:class:`.gp_variance.VarianceWindow`): the plane is cut into tiles of
   ``tile_size * l``; the variance in a tile is that of the GP given the data within
   ``variance_margin * l`` of it (data farther away reduce the variance by ~exp(-margin^2)),
   by the exact GP when the window has few data, else by DTC on a lattice of inducing points at
-  ``l / variance_density`` (Nystrom error ~1.6e-5) kept within ``3 l`` of the window's data. On a
-  grid block, ``k(x)' D k(x)`` is evaluated through the Kronecker structure of the SE kernel
+  ``l / variance_density`` (Nystrom error ~1.6e-5) kept within ``3 l`` of the window's data, both
+  from Cholesky factors by triangular solves (no explicit inverse). On a grid block the DTC
+  quadratic form ``k(x)' D k(x)`` is evaluated through the Kronecker structure of the SE kernel
   between two rectangular lattices, so the per-cell cost is tiny. Tiles with no data within the
   margin keep the prior variance ``sigma_y^2``: far from data the model returns mean 0 and the
   prior variance, the signal the semantic stage reads as "unobserved". Variances agree with the
@@ -43,7 +44,8 @@ offer is locality (correlations below 1e-4 beyond 4.3 l), and separability. This
 
 Everything is produced tile by tile or row band by row band, so memory stays bounded on any grid.
 Variances are of the latent ``f`` (without the observation noise). scikit-learn's exact
-``GaussianProcessRegressor`` is the reference in ``test/test_activity_gp.py``.
+``GaussianProcessRegressor`` is the reference in ``test/test_activity_gp.py`` and
+``test/test_activity_gp_variance.py``.
 
 Modules: :mod:`.gp_kernel` (hyperparameters, kernel, spatial indexing), :mod:`.gp_likelihood`
 (hyperparameter objective and its optimisation), :mod:`.gp_mean` (global mean), :mod:`.gp_variance`

@@ -33,6 +33,14 @@ class VarianceWindow:
 
     def __init__(self, X: np.ndarray, hp: GPHyperparameters, lo: np.ndarray, hi: np.ndarray,
                  density: float, keep_radius: float, jitter: float) -> None:
+        """Factor the window's covariance.
+
+        Args:
+            X: the window's data positions (n, 2), m. hp: the GP's hyperparameters.
+            lo, hi: the window's corners (2,), m. density: lattice nodes per length scale.
+            keep_radius: nodes are kept within this many length scales of the data.
+            jitter: diagonal jitter of ``K_uu``, relative to ``sigma_y^2``.
+        """
         self.hp = hp
         ell, sy2, sn = hp.length_scale, hp.signal_std ** 2, hp.noise_std
         self.signal_var = sy2
@@ -42,7 +50,8 @@ class VarianceWindow:
         self.n_lat = np.maximum(i1 - self.i0 + 1, 0)                  # (nx, ny)
         self.kept = self._kept_nodes(X, keep_radius * ell)            # flat iy * nx + ix
         self.exact = len(X) <= len(self.kept)
-        self.chol_b: np.ndarray | None = None
+        self.chol_b: np.ndarray | None = None                        # DTC only: L_B
+        self.gram: np.ndarray | None = None                          # DTC only: A A' = B - I
         if self.exact:
             K = se_kernel(X, X, ell, sy2)
             K[np.diag_indices_from(K)] += sn * sn
@@ -57,7 +66,7 @@ class VarianceWindow:
         self.support = Z
         self.chol = linalg.cholesky(Kuu, lower=True, check_finite=False)
         A = linalg.solve_triangular(self.chol, se_kernel(Z, X, ell, sy2), lower=True, check_finite=False) / sn
-        self.gram = A @ A.T                                            # B - I
+        self.gram = A @ A.T
         B = self.gram.copy()
         B[np.diag_indices_from(B)] += 1.0                              # eigenvalues >= 1: well conditioned
         self.chol_b = linalg.cholesky(B, lower=True, check_finite=False)
@@ -93,7 +102,8 @@ class VarianceWindow:
         ``I - B^-1 = B^-1 (B - I)`` is a Cholesky solve with ``B``, whose eigenvalues are >= 1, so
         no large matrices are subtracted (the explicit ``K_uu^-1 - P^-1`` cancels badly).
         """
-        assert self.chol_b is not None
+        if self.chol_b is None or self.gram is None:
+            raise ValueError('the quadratic form is of a DTC window, this one is exact')
         C = linalg.cho_solve((self.chol_b, True), self.gram, check_finite=False)
         C = 0.5 * (C + C.T)
         half = linalg.solve_triangular(self.chol, C, trans='T', lower=True, check_finite=False)   # L_u^-T C
