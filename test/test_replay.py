@@ -3,9 +3,10 @@ against the simulator's ground truth, plus the reliability cases of the command 
 
 Thresholds (stated here and in docs/replay.md):
 
-- one simulated hour of completed tracks on the campus (seed 3): path precision >= 0.9 and
-  recall >= 0.1, sidewalk precision >= 0.85, at least 5 of the 16 true entrance/exit points
-  found within 3 m; every track classified, stored and counted;
+- one simulated hour of completed tracks on the campus (seed 3): path precision >= 0.95 and
+  recall >= 0.15, sidewalk precision >= 0.9 and recall >= 0.14, at least 6 of the 16 true
+  entrance/exit points found within 3 m (measured: 0.997 / 0.178, 0.980 / 0.172, 8); every
+  track classified, stored and counted;
 - the bundled 150 s sensor drive through the whole chain: detection precision >= 0.7,
   completed tracks within a median 0.3 m of the true positions, at least 100 completed tracks,
   every stage's output in the output bag.
@@ -81,12 +82,14 @@ def test_track_bag_replay_maps_the_campus_within_thresholds(track_replay):
     counts = report['counts']
     assert counts['tracks_total'] == counts['moving'] + counts['static'] + counts['noisy']
     assert counts['cluster_a'] + counts['cluster_b'] == counts['moving']
-    assert counts['tracks_total'] > 500
+    assert counts['tracks_total'] > 500 and counts['moving'] >= 0.6 * counts['tracks_total']
+    # measured: path P 0.997 / R 0.178, sidewalk P 0.980 / R 0.172, 8 of 16 points (seed 3)
     semantic = report['quality']['semantic']['unfiltered']['all']
-    assert semantic['path']['precision'] >= 0.9
-    assert semantic['path']['recall'] >= 0.1
-    assert semantic['sidewalk']['precision'] >= 0.85
-    assert semantic['entrance_exit_objects']['matched'] >= 5
+    assert semantic['path']['precision'] >= 0.95
+    assert semantic['path']['recall'] >= 0.15
+    assert semantic['sidewalk']['precision'] >= 0.9
+    assert semantic['sidewalk']['recall'] >= 0.14
+    assert semantic['entrance_exit_objects']['matched'] >= 6
     assert semantic['entrance_exit_objects']['true'] == 16
 
 
