@@ -138,7 +138,7 @@ def test_node_graph_passes_parameters_by_node_name(ros):
         graph.shutdown()
 
 
-def test_message_accounting_and_reliable_inputs(ros):
+def test_message_accounting_and_an_input_qos_policy(ros):
     from std_msgs.msg import String
 
     from pedsem_ros.nodes.qos import SENSOR_QOS
@@ -151,7 +151,8 @@ def test_message_accounting_and_reliable_inputs(ros):
             self.out = self.create_publisher(String, 'echo_out', 10)
             self.sub = self.create_subscription(String, 'echo_in', lambda m: self.out.publish(m), SENSOR_QOS)
 
-    echo = ros.add(Echo(context=ros.context, reliable_inputs=True))
+    from pedsem_ros.replay.qos import replay_input_qos
+    echo = ros.add(Echo(context=ros.context, input_qos=replay_input_qos))
     assert echo.sub.qos_profile.reliability == rclpy.qos.ReliabilityPolicy.RELIABLE
     assert echo.subscribed_topics == ['/echo_in']
     source = ros.node('source')
@@ -169,14 +170,14 @@ def test_message_accounting_and_reliable_inputs(ros):
     plain.destroy_node()
 
 
-def test_reliable_inputs_deepen_every_history_but_a_latched_maps(ros):
+def test_replay_input_qos_deepens_every_history_but_a_latched_maps(ros):
     """Replay may have more than a stream's 50 messages in flight to one subscription (the
     detector's helper running ahead): a shallower history would overwrite some, and the replay
     would wait for them until it stalls. Maps keep depth 1: the latest wins by design."""
     from std_msgs.msg import String
 
-    from pedsem_ros.nodes.base import REPLAY_INPUT_DEPTH
     from pedsem_ros.nodes.qos import MAP_QOS, SENSOR_QOS, STREAM_QOS, TRACKS_QOS
+    from pedsem_ros.replay.qos import REPLAY_INPUT_DEPTH, replay_input_qos
 
     class Inputs(PedsemNode):
         NODE_NAME = 'inputs'
@@ -186,7 +187,7 @@ def test_reliable_inputs_deepen_every_history_but_a_latched_maps(ros):
             self.subs = {name: self.create_subscription(String, name, lambda m: None, qos) for name, qos in
                          (('sensor', SENSOR_QOS), ('stream', STREAM_QOS), ('tracks', TRACKS_QOS), ('map', MAP_QOS))}
 
-    node = ros.add(Inputs(context=ros.context, reliable_inputs=True))
+    node = ros.add(Inputs(context=ros.context, input_qos=replay_input_qos))
     depths = {name: sub.qos_profile.depth for name, sub in node.subs.items()}
     assert depths == {'sensor': REPLAY_INPUT_DEPTH, 'stream': REPLAY_INPUT_DEPTH, 'tracks': REPLAY_INPUT_DEPTH, 'map': 1}
     assert all(sub.qos_profile.reliability == rclpy.qos.ReliabilityPolicy.RELIABLE for sub in node.subs.values())

@@ -30,7 +30,6 @@ parameter of ``PARAMETERS`` and the same defaults.
 from __future__ import annotations
 
 import collections
-import copy
 import dataclasses
 import sys
 import threading
@@ -45,7 +44,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
@@ -56,9 +55,6 @@ __all__ = ['Param', 'PedsemNode', 'CountedPublisher', 'run_node', 'config_path',
            'deliveries']
 
 Validator = Callable[[Any], 'str | None']
-#: History depth of subscriptions under ``reliable_inputs``: replay's bursts stay far below it
-#: (the player's batches, the detector's helper running ahead, a tracker releasing held detections).
-REPLAY_INPUT_DEPTH = 400
 
 
 def latched_map(qos: QoSProfile) -> bool:
@@ -226,7 +222,8 @@ class PedsemNode(Node):
     #: Seconds between two log lines of the same error reason.
     ERROR_LOG_PERIOD: ClassVar[float] = 5.0
 
-    def __init__(self, node_name: str, *, reliable_inputs: bool = False, **kwargs: Any) -> None:
+    def __init__(self, node_name: str, *, input_qos: Callable[[QoSProfile], QoSProfile] | None = None,
+                 **kwargs: Any) -> None:
         # Message accounting, set up before Node.__init__, which may already subscribe to /clock.
         # ``pedsem replay`` compares these counts to know when every published message has been
         # processed, so that it can replay as fast as the nodes go without dropping any.
@@ -237,7 +234,7 @@ class PedsemNode(Node):
         #: and of work outside the callbacks: ``background_started()``, ``background_finished()``.
         self.io_listeners: list[Any] = []
         self.subscribed_topics: list[str] = []
-        self._reliable_inputs = bool(reliable_inputs)
+        self._input_qos = input_qos
         self._inputs_closed = False
         self._background = 0
         #: Held by every subscription and timer callback, and by the shutdown while it flushes
@@ -298,18 +295,14 @@ class PedsemNode(Node):
         message objects), for the types that module reads; a payload in another CDR
         encapsulation is deserialised by rclpy. With ``raw``, the callback gets the bytes.
 
-        With ``reliable_inputs`` (set by ``pedsem replay``), every profile but the latched maps'
-        (depth 1: the latest wins by design) is made reliable and its history at least
-        :data:`REPLAY_INPUT_DEPTH` deep, so that neither the middleware nor the reader's history
-        drops a message.
+        With an ``input_qos`` policy (given at construction), every profile goes through it first:
+        ``pedsem replay`` makes its nodes' inputs reliable and deep
+        (:func:`pedsem_ros.replay.qos.replay_input_qos`), so that nothing drops a message.
 
         After :meth:`close_inputs` messages are counted and not processed.
         """
-        if self._reliable_inputs and isinstance(qos_profile, QoSProfile) and not latched_map(qos_profile) \
-                and (qos_profile.reliability != ReliabilityPolicy.RELIABLE or qos_profile.depth < REPLAY_INPUT_DEPTH):
-            qos_profile = copy.copy(qos_profile)
-            qos_profile.reliability = ReliabilityPolicy.RELIABLE
-            qos_profile.depth = max(qos_profile.depth, REPLAY_INPUT_DEPTH)
+        if self._input_qos is not None and isinstance(qos_profile, QoSProfile):
+            qos_profile = self._input_qos(qos_profile)
         resolved = self.resolve_topic_name(topic)
         self.subscribed_topics.append(resolved)
         type_name = cdr.type_name(msg_type)

@@ -42,7 +42,7 @@ from .. import topics
 from ..bag import BagError, BagReader, message_class
 from ..conversions.cdr import CdrError, CdrUnsupported, decode_odometry, type_name, view_reader
 from ..conversions.encoding import decode_completed_tracks, encode_completed_tracks
-from ..nodes.base import REPLAY_INPUT_DEPTH, PedsemNode, latched_map
+from ..nodes.base import PedsemNode, latched_map
 from ..nodes.param_file import ParamFileError, check_params_file
 from .clock import SharedSimClock
 from .engine import OrderedBatch, Quiescence, ReplayStall
@@ -50,6 +50,7 @@ from .frames import TF_TYPE, map_odom_transform, odometry_transform, sensor_tran
 from .inputs import BagPlan, ReplayInputError, find_dataset_files, plan_bags
 from .output_dir import MARKER_TEXT, OUTPUT_MARKER, check_replaceable, move_into_place
 from .player import BagPlayerNode
+from .qos import REPLAY_INPUT_DEPTH, replay_input_qos
 from .recorder import RecorderNode
 from .report import ground_truth_frame
 
@@ -79,7 +80,7 @@ HELPER_LEAD = 160
 #: late must still find their odometry, whatever the sensors' rate.
 HELPER_MAX_LAG = 5.0
 # What the player and the helper may have in flight must fit every subscription's history
-# (``reliable_inputs``), with room for a node that publishes several messages in one callback.
+# (``replay_input_qos``), with room for a node that publishes several messages in one callback.
 assert HELPER_LEAD + PLAY_BATCH <= REPLAY_INPUT_DEPTH // 2
 #: Ground-truth clouds stored as CDR are read into views (conversions.cdr), not rclpy objects.
 _read_cloud = view_reader(PointCloud2, deserialize_message)
@@ -320,7 +321,7 @@ class ReplaySession:
                 rclpy.logging.set_logger_level(
                     cls.NODE_NAME, LoggingSeverity.INFO if self._show_progress() else LoggingSeverity.WARN)
                 try:
-                    node = cls(context=context, reliable_inputs=True, cli_args=cli_args,
+                    node = cls(context=context, input_qos=replay_input_qos, cli_args=cli_args,
                                parameter_overrides=self._overrides(role, cls, work, files),
                                start_parameter_services=False)
                 except (ValueError, TypeError, ParameterException) as err:  # a parameter, an unreadable model/prior
@@ -348,7 +349,7 @@ class ReplaySession:
                             recorded.append((pub.topic_name, type_name(pub.msg_type), pub.msg_type))
                 recorder = RecorderNode(work / 'bag', sorted(set(recorded), key=lambda r: r[0]),
                                         latched=_latched_topics(nodes), clock_ns=lambda: player.clock_ns or 0,
-                                        context=context, reliable_inputs=True, start_parameter_services=False)
+                                        context=context, input_qos=replay_input_qos, start_parameter_services=False)
             self._recorder = recorder
             if recorder is not None and mode == 'sensors':
                 self._record_sensor_frames(recorder)
