@@ -130,6 +130,12 @@ class _Branch:
     cells: list[int]   # indices into the skeleton cell list, in order from start to end
     xy: np.ndarray | None = None  # (n, 2) m, with the junction points at the ends
 
+    def path(self) -> np.ndarray:
+        """The branch's ``(n, 2)`` points (m), once they are set."""
+        if self.xy is None:
+            raise ValueError('branch points are not set yet')
+        return self.xy
+
     def other(self, node: int) -> int:
         return self.end if node == self.start else self.start
 
@@ -222,7 +228,7 @@ def fill_small_holes(road: np.ndarray, resolution: float, max_area: float | None
     small = np.bincount(labels.ravel(), minlength=count + 1) * resolution ** 2 < max_area
     small[0] = False
     small[on_border] = False
-    return road | small[labels]
+    return np.asarray(road | small[labels])
 
 
 @dataclasses.dataclass
@@ -246,7 +252,7 @@ class _Skeleton:
         return float(2.0 * np.max(self.boundary[self.members[node]]) + self.resolution)
 
     def centre(self, node: int) -> np.ndarray:
-        return self.xy[self.members[node]].mean(axis=0)
+        return np.asarray(self.xy[self.members[node]].mean(axis=0))
 
     def path_xy(self, branch: _Branch) -> np.ndarray:
         """The branch's cells, from its start junction's centre to its end junction's."""
@@ -341,10 +347,10 @@ def _join_through(graph: _Skeleton, branches: list[_Branch]) -> list[_Branch]:
             continue
         first, second = around
         if first.end != node:
-            first = _Branch(first.end, first.start, first.cells[::-1], first.xy[::-1])
+            first = _Branch(first.end, first.start, first.cells[::-1], first.path()[::-1])
         if second.start != node:
-            second = _Branch(second.end, second.start, second.cells[::-1], second.xy[::-1])
-        joined = _Branch(first.start, second.end, first.cells + second.cells, np.vstack([first.xy, second.xy[1:]]))
+            second = _Branch(second.end, second.start, second.cells[::-1], second.path()[::-1])
+        joined = _Branch(first.start, second.end, first.cells + second.cells, np.vstack([first.path(), second.path()[1:]]))
         del alive[id(around[0])], alive[id(around[1])]
         alive[id(joined)] = joined
         for far_node in (joined.start, joined.end):   # the joined branch now ends where they did
@@ -387,7 +393,7 @@ def centreline_links_from_mask(road: np.ndarray, geometry: GridGeometry, min_bra
     branches = _join_through(graph, branches)
 
     n = graph.n_junctions
-    pieces = [(b.cells, b.xy, b.start >= n and b.end >= n) for b in branches]
+    pieces = [(b.cells, b.path(), b.start >= n and b.end >= n) for b in branches]
     pieces += [(loop, graph.xy[loop + [loop[0]]], True) for loop in loops]
     links: list[RoadLink] = []
     for path_cells, xy, alone in pieces:

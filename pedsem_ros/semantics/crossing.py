@@ -68,7 +68,7 @@ def two_nearest_distance_sum(points: np.ndarray, objects: np.ndarray) -> np.ndar
         return np.full(points.shape[0], np.nan)
     distances = np.hypot(points[None, :, 0] - objects[:, None, 0], points[None, :, 1] - objects[:, None, 1])
     two = np.partition(distances, 1, axis=0)[:2]
-    return two.sum(axis=0)
+    return np.asarray(two.sum(axis=0))
 
 
 def two_nearest_objects(points: np.ndarray, objects: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -119,7 +119,7 @@ class GaussianMixture2D:
         z0 = d0 / l11
         z1 = (d1 - l21 * z0) / l22
         log_det = 2.0 * (np.log(l11) + np.log(l22))
-        return np.log(weights)[None, :] - 0.5 * (z0 * z0 + z1 * z1) - 0.5 * log_det - math.log(2.0 * math.pi)
+        return np.asarray(np.log(weights)[None, :] - 0.5 * (z0 * z0 + z1 * z1) - 0.5 * log_det - math.log(2.0 * math.pi))
 
     def _m_step(self, points: np.ndarray, resp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         mass = resp.sum(axis=0) + 10.0 * np.finfo(np.float64).eps
@@ -136,7 +136,7 @@ class GaussianMixture2D:
     @staticmethod
     def _log_sum(log_joint: np.ndarray) -> np.ndarray:
         top = log_joint.max(axis=1)
-        return top + np.log(np.exp(log_joint - top[:, None]).sum(axis=1))
+        return np.asarray(top + np.log(np.exp(log_joint - top[:, None]).sum(axis=1)))
 
     @staticmethod
     def _kmeans_plusplus(points: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
@@ -190,6 +190,8 @@ class GaussianMixture2D:
             bound = float(self._log_sum(self._log_joint(points, weights, means, cov)).mean())
             if best is None or bound > best[0]:
                 best = (bound, weights, means, cov, converged, iteration)
+        if best is None:   # cannot happen: at least one initialisation runs
+            raise ValueError('no initialisation was run')
         self.lower_bound_, self.weights_, self.means_, self.covariances_, self.converged_, self.n_iter_ = best
         return self
 
@@ -200,8 +202,8 @@ class GaussianMixture2D:
 
     def predict(self, points: np.ndarray) -> np.ndarray:
         """Most probable component of every point."""
-        return np.argmax(self._log_joint(np.asarray(points, dtype=np.float64), self.weights_, self.means_,
-                                         self.covariances_), axis=1)
+        return np.asarray(np.argmax(self._log_joint(np.asarray(points, dtype=np.float64), self.weights_, self.means_,
+                                         self.covariances_), axis=1))
 
     def n_parameters(self) -> int:
         """Free parameters: 2 mean + 3 covariance values per component, and k - 1 weights."""
@@ -211,7 +213,7 @@ class GaussianMixture2D:
         """``-2 log L + p ln(n)``; ``n`` is the number of points unless ``penalty_samples`` is given."""
         points = np.asarray(points, dtype=np.float64)
         n = points.shape[0] if penalty_samples is None else int(penalty_samples)
-        return -2.0 * self.score(points) * points.shape[0] + self.n_parameters() * math.log(n)
+        return float(-2.0 * self.score(points) * points.shape[0] + self.n_parameters() * math.log(n))
 
 
 def select_components_bic(points: np.ndarray, max_components: int, reg_covar: float,
@@ -254,7 +256,7 @@ def _merge_close_components(points: np.ndarray, assignment: np.ndarray, distance
     means = np.array([points[assignment == label].mean(axis=0) for label in labels])
     close = np.hypot(means[:, None, 0] - means[None, :, 0], means[:, None, 1] - means[None, :, 1]) < distance
     _, merged = csgraph.connected_components(sp.csr_array(close), directed=False)
-    return merged[np.searchsorted(labels, assignment)]
+    return np.asarray(merged[np.searchsorted(labels, assignment)])
 
 
 def cluster_entrance_exits(ee_cells: np.ndarray, geometry: GridGeometry, max_components: int = 40,

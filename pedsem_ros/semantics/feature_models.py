@@ -55,7 +55,7 @@ _HALF_PI = 0.5 * math.pi
 acute_angle = axial_angle_difference
 
 
-def _in_range(values: np.ndarray, low: float, high: float) -> np.ndarray:
+def _in_range(values: np.ndarray, low: float | np.ndarray, high: float | np.ndarray) -> np.ndarray:
     return (values >= low) & (values <= high)
 
 
@@ -125,7 +125,7 @@ def walking_band_radius(band: float | np.ndarray, road_width: np.ndarray) -> np.
     return np.where(narrow, 0.5 * (width - root), 2.0 * band)
 
 
-def uniform_position_density(distance: np.ndarray, road_width: np.ndarray, radius: float) -> np.ndarray:
+def uniform_position_density(distance: np.ndarray, road_width: np.ndarray, radius: float | np.ndarray) -> np.ndarray:
     """Non-class position model: uniform on [0, max(w/2, r)] (m), ``w`` the local road width."""
     distance = np.asarray(distance, dtype=np.float64)
     support = np.maximum(0.5 * np.asarray(road_width, dtype=np.float64), radius)

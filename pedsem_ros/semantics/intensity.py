@@ -68,7 +68,7 @@ def local_factor(count: np.ndarray, window_cells: int) -> np.ndarray:
     if np.any(count < 0) or not np.all(np.isfinite(count)):
         raise ValueError('track counts must be finite and non-negative')
     window_max = ndi.maximum_filter(count, size=_window_size(window_cells), mode='constant', cval=0.0)
-    return np.divide(count, window_max, out=np.zeros_like(count), where=window_max > 0)
+    return np.asarray(np.divide(count, window_max, out=np.zeros_like(count), where=window_max > 0))
 
 
 def cross_section_local_factor(count: np.ndarray, direction: np.ndarray, window_cells: int) -> np.ndarray:
@@ -109,7 +109,7 @@ def cross_section_local_factor(count: np.ndarray, direction: np.ndarray, window_
 def global_factor(count: np.ndarray, expected_count: float) -> np.ndarray:
     """Shifted logistic ``sigmoid(N - N_exp) - sigmoid(-N_exp)``, in [0, 1 - sigmoid(-N_exp))."""
     count = np.asarray(count, dtype=np.float64)
-    return expit(count - expected_count) - expit(-expected_count)
+    return np.asarray(expit(count - expected_count) - expit(-expected_count))
 
 
 def pedestrian_intensity(count: np.ndarray, window_cells: int, expected_count: float,
@@ -127,7 +127,7 @@ def pedestrian_intensity(count: np.ndarray, window_cells: int, expected_count: f
     count = np.nan_to_num(np.asarray(count, dtype=np.float64), nan=0.0)
     local = local_factor(count, window_cells) if direction is None else \
         cross_section_local_factor(count, direction, window_cells)
-    return (local * global_factor(count, expected_count)).astype(np.float32)
+    return np.asarray((local * global_factor(count, expected_count)).astype(np.float32))
 
 
 def distinct_track_count(polylines: Iterable[np.ndarray], geometry: GridGeometry) -> np.ndarray:

@@ -113,7 +113,7 @@ def gibbs_marginals(unary0: np.ndarray, unary1: np.ndarray, beta: float, connect
 
     def conditional(members: np.ndarray) -> np.ndarray:
         spins = 2.0 * labels[neighbour[members]] - 1.0
-        return expit(evidence[members] + np.sum(weight[members] * spins, axis=1))
+        return np.asarray(expit(evidence[members] + np.sum(weight[members] * spins, axis=1)))
 
     for sweep in range(burn_in + n_sweeps):
         for members in groups:
@@ -127,7 +127,7 @@ def gibbs_marginals(unary0: np.ndarray, unary1: np.ndarray, beta: float, connect
     marginal[chain] = total[chain] / n_sweeps
     outside = np.flatnonzero(~chain)
     marginal[outside] = conditional(outside)
-    out = np.full(unary0.size, np.nan)
+    out: np.ndarray = np.full(unary0.size, np.nan)
     out[field] = marginal
     out = out.reshape(shape)
     if return_sample:

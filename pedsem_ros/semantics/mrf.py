@@ -371,7 +371,7 @@ class TwoClassGaussian:
     def posterior(self, values: np.ndarray, prior: float = 0.5) -> np.ndarray:
         """``p(class | value)`` with class prior ``prior`` (the per-cell, unsmoothed probability)."""
         cost0, cost1 = self.unaries(values)
-        return expit(cost0 - cost1 + math.log(prior / (1.0 - prior)))
+        return np.asarray(expit(cost0 - cost1 + math.log(prior / (1.0 - prior))))
 
 
 def smooth_probability(probability: np.ndarray, beta: float, connectivity: int = 4,
@@ -395,4 +395,4 @@ def remove_small_fragments(labels: np.ndarray, min_cells: int, connectivity: int
     sizes = np.bincount(components.ravel(), minlength=count + 1)
     keep = sizes >= min_cells
     keep[0] = False
-    return keep[components]
+    return np.asarray(keep[components])

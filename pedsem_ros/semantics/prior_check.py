@@ -74,7 +74,7 @@ class PriorReport:
         return out
 
 
-def check_prior(road_map_yaml: str | os.PathLike, road_links_yaml: str | os.PathLike,
+def check_prior(road_map_yaml: str | os.PathLike[str], road_links_yaml: str | os.PathLike[str],
                 extent_xy: np.ndarray | None = None) -> PriorReport:
     """Check a road prior's files, and their overlap with positions ``extent_xy`` ((n, 2), m, map)."""
     report = PriorReport()
@@ -147,7 +147,7 @@ def _check_extent(report: PriorReport, geometry: GridGeometry, road: np.ndarray,
                                f'map ({where}); tracks there are not mapped')
 
 
-def prior_files(directory: str | os.PathLike) -> tuple[Path, Path]:
+def prior_files(directory: str | os.PathLike[str]) -> tuple[Path, Path]:
     """``road_map.yaml`` and ``road_links.yaml`` of a prior directory."""
     directory = Path(directory)
     return directory / 'road_map.yaml', directory / 'road_links.yaml'

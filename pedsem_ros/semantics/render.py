@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -33,7 +34,7 @@ LAYER_COLOURS: dict[str, tuple[int, int, int]] = {
 
 
 def render_semantic_map(geometry: GridGeometry, road: np.ndarray, layers: dict[str, np.ndarray],
-                        ee_objects: Sequence = (), tracks: Iterable[np.ndarray] = (),
+                        ee_objects: Sequence[Any] = (), tracks: Iterable[np.ndarray] = (),
                         pixels_per_cell: int = 2, background: np.ndarray | None = None,
                         alpha: float = 0.55, title: str | None = None,
                         truth_points: np.ndarray | None = None) -> np.ndarray:
@@ -79,7 +80,7 @@ def render_semantic_map(geometry: GridGeometry, road: np.ndarray, layers: dict[s
     if lines:
         overlay = image.copy()
         cv2.polylines(overlay, lines, False, (60, 60, 60), 1, cv2.LINE_AA)
-        image = cv2.addWeighted(overlay, 0.35, image, 0.65, 0.0)
+        image = np.asarray(cv2.addWeighted(overlay, 0.35, image, 0.65, 0.0), dtype=image.dtype)
     for obj in ee_objects:
         centre = to_pixel(np.array([[obj.x, obj.y]]))[0]
         radius = max(3, int(round(max(obj.radius, geometry.resolution) * scale)))
@@ -132,13 +133,13 @@ def render_activity_map(geometry: GridGeometry, speed: np.ndarray, observed: np.
     if lines:
         overlay = image.copy()
         cv2.polylines(overlay, lines, False, (60, 60, 60), 1, cv2.LINE_AA)
-        image = cv2.addWeighted(overlay, 0.35, image, 0.65, 0.0)
+        image = np.asarray(cv2.addWeighted(overlay, 0.35, image, 0.65, 0.0), dtype=image.dtype)
     cv2.putText(image, f'mean speed 0..{max_speed:g} m/s', (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                 (20, 20, 20), 1, cv2.LINE_AA)
     return image
 
 
-def write_png(path: str | os.PathLike, image: np.ndarray) -> Path:
+def write_png(path: str | os.PathLike[str], image: np.ndarray) -> Path:
     """Write a BGR image as PNG (atomically: a temporary file, then a rename)."""
     path = Path(path)
     ok, encoded = cv2.imencode('.png', image)

@@ -37,6 +37,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import scipy.interpolate
@@ -110,7 +111,7 @@ class LinkSamples:
     @property
     def direction(self) -> np.ndarray:
         """Tangent direction of every sample, rad in (-pi, pi]."""
-        return np.arctan2(self.tangent[:, 1], self.tangent[:, 0])
+        return np.asarray(np.arctan2(self.tangent[:, 1], self.tangent[:, 0]))
 
 
 @dataclasses.dataclass
@@ -135,7 +136,7 @@ class RoadPrior:
 
 # ---- files -----------------------------------------------------------------------------------
 
-def load_road_links(path: str | os.PathLike, expected_frame: str | None = 'map') -> list[RoadLink]:
+def load_road_links(path: str | os.PathLike[str], expected_frame: str | None = 'map') -> list[RoadLink]:
     """Read ``road_links.yaml`` (docs/interfaces.md) into validated :class:`RoadLink` objects.
 
     Raises :class:`RoadPriorError` (or its subclass :class:`DegenerateLinkError`) on a missing
@@ -175,7 +176,7 @@ def load_road_links(path: str | os.PathLike, expected_frame: str | None = 'map')
     return links
 
 
-def save_road_links(path: str | os.PathLike, links: Sequence[RoadLink], frame_id: str = 'map') -> Path:
+def save_road_links(path: str | os.PathLike[str], links: Sequence[RoadLink], frame_id: str = 'map') -> Path:
     """Write links in the ``road_links.yaml`` format (inverse of :func:`load_road_links`)."""
     path = Path(path)
     data = {'frame_id': frame_id,
@@ -195,7 +196,7 @@ def road_mask_from_occupancy(occupancy: np.ndarray) -> np.ndarray:
     road = occupancy == OCC_FREE
     if not road.any():
         raise EmptyRoadMaskError('the road grid has no road cell (road surface must be free, value 0)')
-    return road
+    return np.asarray(road)
 
 
 def check_same_geometry(expected: GridGeometry, actual: GridGeometry, what: str) -> None:
@@ -270,7 +271,7 @@ def unsigned_boundary_distance(road: np.ndarray, resolution: float) -> np.ndarra
     inside = ndi.distance_transform_edt(road)
     outside = ndi.distance_transform_edt(~road)
     distance = (np.where(road, inside, outside) - 0.5) * resolution
-    return np.maximum(distance, 0.0).astype(np.float32)
+    return np.asarray(np.maximum(distance, 0.0).astype(np.float32))
 
 
 def _trim_junctions(links: Sequence[RoadLink], samples: list[LinkSamples]) -> list[LinkSamples]:
@@ -314,7 +315,7 @@ def boundary_tangent_direction(road: np.ndarray, resolution: float, smoothing: f
     weak = np.hypot(grad_row, grad_col) < 0.2 * resolution
     if fallback is not None:
         tangent = np.where(weak, fallback, tangent)
-    return tangent.astype(np.float32)
+    return np.asarray(tangent.astype(np.float32))
 
 
 def build_road_prior(road: np.ndarray, geometry: GridGeometry, links: Sequence[RoadLink],
@@ -388,8 +389,8 @@ def build_road_prior(road: np.ndarray, geometry: GridGeometry, links: Sequence[R
     )
 
 
-def load_road_prior(road_map_yaml: str | os.PathLike, road_links_yaml: str | os.PathLike,
-                    geometry: GridGeometry | None = None, **kwargs) -> RoadPrior:
+def load_road_prior(road_map_yaml: str | os.PathLike[str], road_links_yaml: str | os.PathLike[str],
+                    geometry: GridGeometry | None = None, **kwargs: Any) -> RoadPrior:
     """Read the road prior files and build the :class:`RoadPrior`.
 
     If ``geometry`` is given (the activity map's), the road map must match it exactly

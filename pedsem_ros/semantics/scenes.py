@@ -56,7 +56,7 @@ class SddScene:
     centre_px: tuple[float, float] = (0.0, 0.0)   # (u0, v0): the pixel of trajnet (0, 0)
 
     def mask(self, name: str) -> np.ndarray:
-        return self.labels == SDD_LABELS[name]
+        return np.asarray(self.labels == SDD_LABELS[name])
 
 
 def _pixel_frame_from_csv(path: Path) -> tuple[float, float, float]:
@@ -124,7 +124,7 @@ def _read_trajnet(directory: Path) -> np.ndarray:
     return np.vstack(parts)
 
 
-def load_sdd_scene(directory: str | os.PathLike, resolution: float = 0.25) -> SddScene:
+def load_sdd_scene(directory: str | os.PathLike[str], resolution: float = 0.25) -> SddScene:
     """Load an SDD scene directory onto a grid of ``resolution`` m (see the module docstring)."""
     directory = Path(directory)
     if not directory.is_dir():

@@ -312,7 +312,7 @@ def binary_to_occupancy(layer: np.ndarray) -> np.ndarray:
     return out
 
 
-def save_semantic_result(directory: str | os.PathLike, result: SemanticResult, road: RoadPrior,
+def save_semantic_result(directory: str | os.PathLike[str], result: SemanticResult, road: RoadPrior,
                          tracks: Iterable[np.ndarray] = (), pixels_per_cell: int = 2) -> dict[str, Path]:
     """Write every layer as a map_server pair, the EE objects as YAML and a PNG picture.
 

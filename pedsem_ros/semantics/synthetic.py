@@ -108,8 +108,8 @@ def junction_scene(n_tracks: int = 300, seed: int = 0, resolution: float = 0.5,
     crossing_main = main_road & (np.abs(X - xc) <= 1.5)
     crossing_side = side_road & (Y > north[0]) & (Y <= north[1])
     crossing = crossing_main | crossing_side
-    links = [RoadLink('main', road_w, [[0.0, yc], [0.5 * width_m, yc], [width_m, yc]]),
-             RoadLink('side', side_w, [[xs, yc], [xs, 0.5 * (yc + height_m)], [xs, height_m]])]
+    links = [RoadLink('main', road_w, np.array([[0.0, yc], [0.5 * width_m, yc], [width_m, yc]])),
+             RoadLink('side', side_w, np.array([[xs, yc], [xs, 0.5 * (yc + height_m)], [xs, height_m]]))]
     ee_points = np.array([[xc, yc - road_w / 2], [xc, yc + road_w / 2],
                           [xs - side_w / 2, 0.5 * sum(north)], [xs + side_w / 2, 0.5 * sum(north)]])
 
@@ -133,9 +133,9 @@ def junction_scene(n_tracks: int = 300, seed: int = 0, resolution: float = 0.5,
         xy = _walk(pts, rng.uniform(1.0, 1.6), 0.4)
         tracks.append(xy + rng.normal(0.0, 0.08, xy.shape))
     for _ in range(n_noise):
-        start = rng.uniform([0.0, 0.0], [width_m, height_m])
+        origin = rng.uniform([0.0, 0.0], [width_m, height_m])
         steps = rng.normal(0.0, 0.5, (int(rng.integers(5, 30)), 2))
-        tracks.append(np.clip(start + np.cumsum(steps, axis=0), 0.0, [width_m - 1e-6, height_m - 1e-6]))
+        tracks.append(np.clip(origin + np.cumsum(steps, axis=0), 0.0, [width_m - 1e-6, height_m - 1e-6]))
 
     # Ground-truth EE cells: within 1.5 m of an EE point and on the walked area.
     walked = sidewalk | crossing
