@@ -90,9 +90,11 @@ def test_shutdown_in_the_middle_of_a_drive_stores_every_open_track(ros, tmp_path
                 break
             graph.spin_once(timeout_sec=0.01)
 
-    # Work is pending at the stop: open tracks, tracked messages held for a fix, and with the
-    # helper, scans still being detected.
-    assert aggregator.core.open_track_ids, 'no open track: the test would prove nothing'
+    # Work is pending at the stop: tracks still open (in the aggregator, or live in the tracker
+    # and on their way to it: which, depends on how far behind the helper is at the cut),
+    # tracked messages held for a fix, and with the helper, scans still being detected. That
+    # open tracks reach the store is asserted below (completed_flush).
+    assert aggregator.core.open_track_ids or tracker.tracker.n_tracks, 'no open track: the test would prove nothing'
     assert (detector.background_pending > 0) if worker_process else (global_frame.core.pending > 0)
     stored_before = aggregator.stored
     report = graph.shutdown()
