@@ -11,6 +11,17 @@ from pedsem_ros.perception.train_detector import label_clusters, read_leg_bag
 from test_detection_classifier import MODELS
 
 
+def _detect_frames(det, seq, frames):
+    """Hypotheses of ``det`` on the scans ``frames`` of ``seq``: ``(frame, xy, score)`` arrays."""
+    f, xy, s = [], [], []
+    for k in frames:
+        h = det.detect(seq.ranges[k], seq.angle_min, seq.angle_increment, seq.range_min, seq.range_max)
+        f.append(np.full(len(h), k))
+        xy.append(h.xy)
+        s.append(h.score)
+    return np.concatenate(f), np.concatenate(xy), np.concatenate(s)
+
+
 def test_leg_training_bags_are_read_with_their_labels(shared_data):
     bag = shared_data / 'laser' / 'leg_training_scans' / 'positive_2_extracted.bag'
     if not bag.exists():
@@ -37,13 +48,7 @@ def test_outdoor_scans_detection_accuracy(shared_data):
     # A subset for speed: every sixth labelled scan (1,030 of 6,179); the full run is bench/
     frames = seq.labelled_frames[::6]
     det = LaserPersonDetector(TreeEnsembleClassifier.load(MODELS / 'leg_detector.json'), LaserDetectorParams())
-    f, xy, s = [], [], []
-    for k in frames:
-        h = det.detect(seq.ranges[k], seq.angle_min, seq.angle_increment, seq.range_min, seq.range_max)
-        f.append(np.full(len(h), k))
-        xy.append(h.xy)
-        s.append(h.score)
-    f, xy, s = np.concatenate(f), np.concatenate(xy), np.concatenate(s)
+    f, xy, s = _detect_frames(det, seq, frames)
     keep = np.isin(seq.gt_frame, frames)
     args = (f, xy, s, seq.gt_frame[keep], seq.gt_xy[keep])
     curve = pr_curve(*args, radius=0.5)
@@ -69,14 +74,8 @@ def test_the_best_f1_threshold_is_near_0_5_on_held_out_time_blocks(shared_data):
     held_out = ~time_block_split(seq.stamp, model.calibration.info['block_seconds'])
     frames = seq.labelled_frames[held_out[seq.labelled_frames]][::3]  # a third of the held-out scans, for speed
     det = LaserPersonDetector(model, LaserDetectorParams())
-    f, xy, s = [], [], []
-    for k in frames:
-        h = det.detect(seq.ranges[k], seq.angle_min, seq.angle_increment, seq.range_min, seq.range_max)
-        f.append(np.full(len(h), k))
-        xy.append(h.xy)
-        s.append(h.score)
     keep = np.isin(seq.gt_frame, frames)
-    args = (np.concatenate(f), np.concatenate(xy), np.concatenate(s), seq.gt_frame[keep], seq.gt_xy[keep])
+    args = (*_detect_frames(det, seq, frames), seq.gt_frame[keep], seq.gt_xy[keep])
     best = pr_curve(*args, radius=0.5).best_f1()
     at_half = precision_recall(*args, radius=0.5, threshold=0.5)
     assert abs(best.threshold - 0.5) <= 0.1

@@ -8,13 +8,18 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from pedsem_ros.conversions.time import same_frame, time_msg_to_sec
 from pedsem_ros.core.geometry import Pose2D, wrap_angle
 
-__all__ = ['PoseMessageError', 'planar_pose']
+__all__ = ['PoseMessageError', 'planar_pose', 'localisation_pose']
 
 
 class PoseMessageError(ValueError):
-    """A pose whose position is not finite or whose quaternion is zero or not finite."""
+    """A pose message that cannot be used; ``reason`` is the counter name for it."""
+
+    def __init__(self, message: str, reason: str = 'bad_localisation') -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 def planar_pose(pose: Any) -> Pose2D:
@@ -27,3 +32,16 @@ def planar_pose(pose: Any) -> Pose2D:
     x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return Pose2D(float(p.x), float(p.y), float(wrap_angle(yaw)))
+
+
+def localisation_pose(msg: Any, map_frame: str) -> tuple[float, Pose2D]:
+    """``(stamp s, pose in map_frame)`` of a ``geometry_msgs/PoseWithCovarianceStamped``;
+    :class:`PoseMessageError` with reason ``wrong_frame`` or ``bad_localisation``."""
+    if not same_frame(msg.header.frame_id, map_frame):
+        raise PoseMessageError(f'localisation pose in {msg.header.frame_id!r}, expected {map_frame!r}',
+                               reason='wrong_frame')
+    try:
+        pose = planar_pose(msg.pose.pose)
+    except PoseMessageError as err:
+        raise PoseMessageError(f'localisation {err}') from err
+    return time_msg_to_sec(msg.header.stamp), pose

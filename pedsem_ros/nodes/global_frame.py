@@ -22,7 +22,7 @@ from sensor_msgs.msg import PointCloud2
 
 from pedsem_ros import topics
 from pedsem_ros.conversions.encoding import EncodingError, decode_tracks, encode_tracks
-from pedsem_ros.conversions.poses import PoseMessageError, planar_pose
+from pedsem_ros.conversions.poses import PoseMessageError, localisation_pose
 from pedsem_ros.conversions.time import same_frame, time_msg_to_sec, to_time_msg
 from pedsem_ros.core.geometry import Pose2D
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
@@ -136,19 +136,15 @@ class GlobalFrameNode(PedsemNode):
 
     def _on_localisation(self, msg: PoseWithCovarianceStamped) -> None:
         self._last_input_wall = time.monotonic()
-        if not same_frame(msg.header.frame_id, self.params.map_frame):
-            self.count_error('wrong_frame', f'localisation pose in {msg.header.frame_id!r}, expected '
-                                            f'{self.params.map_frame!r}')
-            return
         try:
-            pose = planar_pose(msg.pose.pose)
+            stamp, pose = localisation_pose(msg, self.params.map_frame)
         except PoseMessageError as err:
-            self.count_error('bad_localisation', f'localisation {err}')
+            self.count_error(err.reason, str(err))
             return
         jumps_before = self.core.counts['jumps']
         rejected_before = self.core.counts['jumps_rejected']
         try:
-            self.core.add_localisation(time_msg_to_sec(msg.header.stamp), pose)
+            self.core.add_localisation(stamp, pose)
         except GlobalFrameError as err:
             self.count_error(err.reason, str(err))
             return

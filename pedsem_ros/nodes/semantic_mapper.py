@@ -50,8 +50,8 @@ from pedsem_ros.conversions.occupancy import (
     occupancy_msg_to_grid,
     probability_to_occupancy_msg,
 )
-from pedsem_ros.conversions.poses import PoseMessageError, planar_pose
-from pedsem_ros.conversions.time import same_frame, time_msg_to_sec
+from pedsem_ros.conversions.poses import PoseMessageError, localisation_pose
+from pedsem_ros.conversions.time import same_frame
 from pedsem_ros.core.grid import GridMap
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
 from pedsem_ros.nodes.qos import MAP_QOS, STREAM_QOS
@@ -264,16 +264,11 @@ class SemanticMapperNode(PedsemNode):
         self._recompute()
 
     def _on_pose(self, msg: PoseWithCovarianceStamped) -> None:
-        if not same_frame(msg.header.frame_id, self.params.map_frame):
-            self.count_error('wrong_frame', f'localisation pose in {msg.header.frame_id!r}, expected '
-                                            f'{self.params.map_frame!r}')
-            return
         try:
-            pose = planar_pose(msg.pose.pose)
+            stamp, pose = localisation_pose(msg, self.params.map_frame)
         except PoseMessageError as err:
-            self.count_error('bad_pose', f'localisation {err}')
+            self.count_error(err.reason, str(err))
             return
-        stamp = time_msg_to_sec(msg.header.stamp)
         if self.poses and stamp <= self.poses[-1][0]:
             self.count_error('pose_out_of_order', 'localisation pose not newer than the previous one')
             return

@@ -14,7 +14,6 @@ ones, extrapolating the odometry by up to ``odom_max_extrapolation``.
 """
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -25,8 +24,9 @@ from visualization_msgs.msg import MarkerArray
 from pedsem_ros import topics
 from pedsem_ros.conversions import markers
 from pedsem_ros.conversions.encoding import EncodingError, decode_detections, encode_tracks
+from pedsem_ros.conversions.poses import PoseMessageError, planar_pose
 from pedsem_ros.conversions.time import same_frame, time_msg_to_sec, to_time_msg
-from pedsem_ros.core.geometry import Pose2D, wrap_angle
+from pedsem_ros.core.geometry import Pose2D
 from pedsem_ros.core.pose_buffer import ExtrapolationError, PlanarPoseBuffer, PoseBufferError
 from pedsem_ros.core.reorder import ReorderBuffer
 from pedsem_ros.nodes.base import Param, PedsemNode, run_node
@@ -62,14 +62,11 @@ def odometry_pose(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[floa
     if not (same_frame(msg.header.frame_id, odom_frame) and same_frame(msg.child_frame_id, base_frame)):
         raise OdometryMessageError('wrong_frame', f'odometry is {msg.header.frame_id!r} -> {msg.child_frame_id!r}, '
                                                   f'expected {odom_frame!r} -> {base_frame!r}')
-    p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    # Scalar arithmetic: this runs for every odometry message (50 Hz and more).
-    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
-    if not (math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(norm) and norm > 1e-6):
-        raise OdometryMessageError('bad_odometry', 'odometry pose is not finite or its quaternion is zero')
-    x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return time_msg_to_sec(msg.header.stamp), Pose2D(p.x, p.y, wrap_angle(yaw))
+    try:
+        pose = planar_pose(msg.pose.pose)
+    except PoseMessageError as err:
+        raise OdometryMessageError('bad_odometry', f'odometry {err}') from err
+    return time_msg_to_sec(msg.header.stamp), pose
 
 
 def _positive(value: Any) -> str | None:
