@@ -207,10 +207,8 @@ class CrossingClassifier:
         rows, cols = np.nonzero(valid)
         x, y = geometry.cell_to_world(rows, cols)
         points = np.column_stack([x, y])
-        distance_sum, first, second = two_nearest_objects(points, ee_positions)
         width = features.road_width[valid].astype(np.float64)
         res = geometry.resolution
-        expected = np.maximum(width - offsets[first] - offsets[second], res)
         pairs = (crossing_pairs(ee_positions, geometry, road, features.road_width, features.boundary_distance)
                  if self.pairing == 'across' and road is not None else np.zeros((0, 2), dtype=np.intp))
         self.pairs_ = pairs
@@ -218,6 +216,9 @@ class CrossingClassifier:
             distance_sum, length, best = best_crossing_pair(points, ee_positions, pairs)
             expected = np.maximum(length, res)
             first, second = pairs[best, 0], pairs[best, 1]
+        else:                   # the paper's two nearest objects
+            distance_sum, first, second = two_nearest_objects(points, ee_positions)
+            expected = np.maximum(width - offsets[first] - offsets[second], res)
         if self.sigma is not None and self.sigma > 0.0:
             sigma = np.float64(self.sigma)
         else:
